@@ -7,20 +7,24 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from toystar import kernels
 from toystar.kernels import KERNELS
 
 SURFACE = {1: 2.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
 
 
-@numba.njit
-def _w(kid, r, h, dim):
-    return kernels.w(kid, r, h, dim)
+def _compiled(kernel):
+    """W and dW/dr from the compiled sigma, f, f' that the traversals inline."""
+    sigma, f, df = kernel.module.sigma, kernel.module.f, kernel.module.df
 
+    @numba.njit
+    def w(r, h, dim):
+        return sigma(dim) / h**dim * f(r / h)
 
-@numba.njit
-def _dw(kid, r, h, dim):
-    return kernels.dwdr(kid, r, h, dim)
+    @numba.njit
+    def dw(r, h, dim):
+        return sigma(dim) / h ** (dim + 1) * df(r / h)
+
+    return w, dw
 
 
 @pytest.mark.parametrize("name", sorted(KERNELS))
@@ -54,9 +58,10 @@ def test_derivative_matches_finite_differences(name, dim):
 def test_compiled_equals_numpy_twin(name, dim):
     k = KERNELS[name]
     h = 0.37
+    _w, _dw = _compiled(k)
     for r in np.linspace(0.0, 3.0 * h, 41):
-        assert _w(k.kid, r, h, dim) == pytest.approx(float(k.w_numpy(r, h, dim)), rel=1e-14, abs=1e-300)
-        assert _dw(k.kid, r, h, dim) == pytest.approx(float(k.dwdr_numpy(r, h, dim)), rel=1e-14, abs=1e-300)
+        assert _w(r, h, dim) == pytest.approx(float(k.w_numpy(r, h, dim)), rel=1e-14, abs=1e-300)
+        assert _dw(r, h, dim) == pytest.approx(float(k.dwdr_numpy(r, h, dim)), rel=1e-14, abs=1e-300)
 
 
 def test_cubic_compact_support_and_gaussian_exponent():

@@ -51,11 +51,13 @@ def test_pair_forces_sum_to_zero(rng):
 
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("n", [300, 2000])
-def test_pair_once_loops_equal_oracle(dim, n, rng):
-    # the pair-once loops (compact kernel, one h) against the N x N oracle and
-    # against the gather loops, which visit the same pairs in another order
+@pytest.mark.parametrize("varying_h", [False, True])
+def test_pair_once_loops_equal_oracle(dim, n, varying_h, rng):
+    # the pair-once loops (compact kernel; one h, or each side of a pair with
+    # its own h) against the N x N oracle, which sums the same pairs in
+    # another order
     kernel = KERNELS["cubic"]
-    pos, m, h = _random_particles(rng, n, dim, False, h0=0.15 * (300 / n) ** (1 / dim))
+    pos, m, h = _random_particles(rng, n, dim, varying_h, h0=0.15 * (300 / n) ** (1 / dim))
     perm, rho, P, acc = sph.evaluate(pos, m, h, "cubic", dim, pair_once=True)
     rho_o = oracle.density(pos, m, h, kernel, dim, 2.0)[perm]
     np.testing.assert_allclose(rho, rho_o, rtol=1e-12)
@@ -69,5 +71,7 @@ def test_pair_once_loops_equal_oracle(dim, n, rng):
 
 def test_pair_once_refuses_what_it_cannot_do(rng):
     pos, m, h = _random_particles(rng, 50, 2, True)
-    with pytest.raises(ValueError, match="one h"):
-        sph.evaluate(pos, m, h, "cubic", 2, pair_once=True)
+    with pytest.raises(ValueError, match="compact kernel"):
+        sph.evaluate(pos, m, h, "gaussian", 2, pair_once=True)
+    with pytest.raises(ValueError, match="reach 1"):
+        sph.evaluate(pos, m, h, "cubic", 2, reach=2, pair_once=True)

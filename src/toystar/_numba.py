@@ -5,7 +5,7 @@ Every compiled loop in toystar is decorated with :data:`jit` (serial) or
 next to the package (or in ``NUMBA_CACHE_DIR``) so a second run starts at once.
 Parallel loops either gather (each particle writes only its own outputs) or
 split the work into phases whose writes never overlap (the pair-once loops
-of :mod:`toystar.sph.loops`); either way every sum has a fixed order, so
+of :mod:`toystar.sph.traversal`); either way every sum has a fixed order, so
 results are bit-identical at any thread count.
 """
 

@@ -20,7 +20,8 @@ from .initial_conditions import make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
 from .neighbours.cells import sort_by_cell
-from .sph import loops
+from .sph.build import Traversal, build
+from .sph.schemes import SCHEMES
 
 
 class NumericalError(RuntimeError):
@@ -88,12 +89,14 @@ class Simulation:
         self._cell_size = (
             math.inf if cfg.neighbours == "all_pairs" else self.cutoff * float(self.p.h.max()) / self.reach
         )
-        # each pair once (sph.loops.density_pairs) where it applies: a compact
-        # kernel, one h, the cell list, and more than one row of cells to share
-        # between threads (2D, 3D); 2x faster than the gather loops there
-        self.pair_once = self.compact and self.uniform_h and self.dim >= 2 and cfg.neighbours == "cells"
+        # each pair once (sph.traversal.density_pairs) where it applies: a
+        # compact kernel, the cell list, and more than one row of cells to
+        # share between threads (2D, 3D); 2x faster than the gather loops there
+        self.pair_once = self.compact and self.dim >= 2 and cfg.neighbours == "cells"
         self._axyz = [np.empty(self.p.n) for _ in range(3)] if self.pair_once else None
-        self._pr = np.empty(self.p.n)
+        self.scheme = SCHEMES["report"]
+        self.loops = build("report", cfg.kernel, self.dim, self.uniform_h)
+        self._work = self.scheme.work_arrays(self.p.n)
         self._xyz = np.empty((3, self.p.n))  # contiguous components for the loops
         self.time = float(time)
         self.step_number = int(step)
@@ -119,25 +122,18 @@ class Simulation:
         """Fill ``p.rho``, ``p.pressure`` and ``p.acc`` for the current state.
 
         Reorders the particle arrays by cell first (stable counting sort), so
-        neighbours are close in memory, then runs the pair-once loops where
-        they apply (:attr:`pair_once`) and the gather loops otherwise.
+        neighbours are close in memory, then runs the scheme's loops
+        (:mod:`toystar.sph.schemes`), pair-once where they apply
+        (:attr:`pair_once`) and gather otherwise, and adds damping and
+        gravity (eq. 17).
         """
         perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, self.cell_size(p), max(4 * p.n, 64))
         p.reorder(perm, self._xyz)
-        kid = self.kernel.kid
         x, y, z = self._xyz
-        m, h, pr, k, n, dim = p.mass, p.h, self._pr, self.cfg.k, self.cfg.n, self.dim
-        if self.pair_once:
-            loops.density_pairs(x, y, z, m, self._hmax, kid, dim, start, nc, p.rho)
-            eos.pressure_terms(p.rho, k, n, p.pressure, pr)
-            loops.pressure_acceleration_pairs(x, y, z, m, pr, self._hmax, kid, dim, start, nc, *self._axyz, p.acc)
-        else:
-            grid = (start, lo, nc, cs, self.reach)
-            loops.density(x, y, z, m, h, kid, self.compact, dim, self.cutoff, *grid, p.rho)
-            eos.pressure_terms(p.rho, k, n, p.pressure, pr)
-            loops.pressure_acceleration(
-                x, y, z, m, h, pr, kid, self.compact, self.uniform_h, dim, self.cutoff, *grid, p.acc
-            )
+        t = Traversal(
+            self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once, self._axyz
+        )
+        self.scheme.accelerate(t, p, self._work, self.cfg)
         add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
 
     def stable_dt(self, cfl=0.3):

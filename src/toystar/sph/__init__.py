@@ -1,17 +1,21 @@
-"""SPH sums: compiled loops (``loops``), the all-pairs oracle (``oracle``) and
+"""SPH sums: the traversals (``traversal``, compiled per scheme and kernel by
+``build``), the schemes (``schemes``), the all-pairs oracle (``oracle``) and
 :func:`evaluate`, a checked entry point to the compiled loops."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
-from .. import eos
 from ..kernels import get_kernel
 from ..neighbours.cells import sort_by_cell
-from . import loops
+from .build import Traversal, build
+from .schemes import SCHEMES
 
 
-def evaluate(pos, mass, h, kernel, dim, cutoff=None, all_pairs=False, reach=1, k=0.1, n=1.0, pair_once=False):
+def evaluate(
+    pos, mass, h, kernel, dim, cutoff=None, all_pairs=False, reach=1, k=0.1, n=1.0, pair_once=False, scheme="report"
+):
     """Density (eq. 11), pressure (eq. 2) and pressure acceleration (eq. 10).
 
     Parameters
@@ -25,8 +29,9 @@ def evaluate(pos, mass, h, kernel, dim, cutoff=None, all_pairs=False, reach=1, k
     all_pairs : one cell holding every particle (all pairs visited).
     reach : stencil half-width in cells (cells of side cutoff * max(h) / reach).
     k, n : polytrope of eq. (2).
-    pair_once : use the pair-once loops (compact kernel, one h, reach 1 and
-        the cell list only; see :mod:`toystar.sph.loops`).
+    pair_once : use the pair-once loops (compact kernel, reach 1 and the
+        cell list only; see :mod:`toystar.sph.traversal`).
+    scheme : a name of :data:`toystar.sph.schemes.SCHEMES`.
 
     Returns
     -------
@@ -50,22 +55,11 @@ def evaluate(pos, mass, h, kernel, dim, cutoff=None, all_pairs=False, reach=1, k
     x, y, z = (np.ascontiguousarray(pos[:, c]) for c in range(3))
     compact = kern.support is not None and cutoff == kern.support
     uniform = bool(h.min() == h.max())
-    rho = np.empty(npart)
-    pressure = np.empty(npart)
-    pr = np.empty(npart)
-    acc = np.empty((npart, 3))
-    if pair_once:
-        if not (compact and uniform and reach == 1 and not all_pairs):
-            raise ValueError("pair_once needs a compact kernel, one h, reach 1 and the cell list")
-        hc = float(h[0])
-        loops.density_pairs(x, y, z, mass, hc, kern.kid, dim, start, nc, rho)
-        eos.pressure_terms(rho, k, n, pressure, pr)
-        work = [np.empty(npart) for _ in range(3)]
-        loops.pressure_acceleration_pairs(x, y, z, mass, pr, hc, kern.kid, dim, start, nc, *work, acc)
-        return perm, rho, pressure, acc
-    loops.density(x, y, z, mass, h, kern.kid, compact, dim, cutoff, start, lo, nc, cs, reach, rho)
-    eos.pressure_terms(rho, k, n, pressure, pr)
-    loops.pressure_acceleration(
-        x, y, z, mass, h, pr, kern.kid, compact, uniform, dim, cutoff, start, lo, nc, cs, reach, acc
-    )
-    return perm, rho, pressure, acc
+    loops = build(scheme, kernel, dim, uniform)
+    if pair_once and not (compact and reach == 1 and not all_pairs):
+        raise ValueError("pair_once needs a compact kernel, reach 1 and the cell list")
+    work = [np.empty(npart) for _ in range(3)] if pair_once else None
+    t = Traversal(loops, x, y, z, mass, h, (start, lo, nc, cs), reach, cutoff, pair_once, work)
+    p = SimpleNamespace(rho=np.empty(npart), pressure=np.empty(npart), acc=np.empty((npart, 3)))
+    SCHEMES[scheme].accelerate(t, p, SCHEMES[scheme].work_arrays(npart), SimpleNamespace(k=k, n=n))
+    return perm, p.rho, p.pressure, p.acc

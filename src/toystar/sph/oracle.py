@@ -1,7 +1,7 @@
 """All-pairs numpy density and acceleration: the test oracle (N x N arrays).
 
 Never used by the simulation; tests assert that the compiled loops in
-:mod:`toystar.sph.loops` agree with these to round-off.
+:mod:`toystar.sph.traversal` agree with these to round-off.
 """
 
 import numpy as np

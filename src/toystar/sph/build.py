@@ -1,0 +1,183 @@
+"""Compile the traversals for one scheme, kernel, dimension and kind of h.
+
+:func:`build` copies the templates of :mod:`toystar.sph.traversal` and the
+marked functions of a scheme module with the names ``S`` (the compiled
+scheme), ``K`` (the kernel module), ``DIM``, ``COMPACT`` and ``UNIFORM_H``
+bound to constants, and compiles each copy with numba. numba treats those
+names as compile-time constants: the scheme's pair functions and the kernel
+inline into the loops, branches on ``DIM`` and ``UNIFORM_H`` vanish, and a
+run compiles only the code it uses.
+
+numba caches each copy on disk under its own name (``<template>__<tag>``);
+the tag holds a hash of the sources the copy is built from, so editing a
+scheme or a kernel never loads stale machine code. (Closures capturing the
+compiled functions would inline as well, but numba keys their cache on the
+pickled closure, which differs in every process, so they would recompile in
+every run.)
+
+A scheme module marks its functions with :func:`interaction` (inlined into
+the traversals: pair terms and the per-particle steps around each loop) or
+:func:`particle_loop` (a parallel loop over particles, called from Python
+between the traversals, e.g. the equation of state).
+"""
+
+import functools
+import hashlib
+import math
+import sys
+import types
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from .._numba import SUM_FLAGS
+from ..kernels import get_kernel
+from . import traversal
+
+_FLAVOURS = {
+    "inline": {"inline": "always"},
+    "serial": {},
+    "parallel": {"parallel": True},
+    "serial_sum": {"fastmath": SUM_FLAGS},
+    "parallel_sum": {"fastmath": SUM_FLAGS, "parallel": True},
+}
+
+
+def _mark(flavour):
+    def mark(fn):
+        fn._toystar_flavour = flavour
+        return fn
+
+    return mark
+
+
+#: decorator: a pair interaction or per-particle step, inlined into the traversals
+interaction = _mark("inline")
+#: decorator: a parallel per-particle loop of a scheme, called between the traversals
+particle_loop = _mark("parallel")
+
+
+def _compile(fn, flavour, globs, tag):
+    copy = types.FunctionType(fn.__code__, globs, fn.__name__, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = f"{fn.__name__}__{tag}"
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    return numba.njit(cache=True, nogil=True, **_FLAVOURS[flavour])(copy)
+
+
+def _source_hash(*modules) -> str:
+    digest = hashlib.sha1()
+    for module in modules:
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()[:10]
+
+
+@dataclass(frozen=True)
+class Loops:
+    """The compiled traversals of one (scheme, kernel, dim, uniform_h) and the
+    compiled scheme (``scheme``: its interactions and particle loops)."""
+
+    name: str
+    scheme: types.ModuleType
+    density_gather: object
+    force_gather: object
+    density_pairs: object
+    force_pairs: object
+
+
+@functools.cache
+def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool) -> Loops:
+    """Compile (or load from numba's cache, on first use) the traversals of
+    scheme ``scheme_name`` with kernel ``kernel_name`` in ``dim`` dimensions;
+    ``uniform_h``: every particle has the same h."""
+    from ..neighbours import cells
+    from .schemes import SCHEMES
+
+    scheme_module = SCHEMES[scheme_name]
+    kernel = get_kernel(kernel_name)
+    digest = _source_hash(traversal, scheme_module, kernel.module, cells, sys.modules[__name__])
+    tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}_{digest}"
+    consts = {
+        "K": kernel.module,
+        "DIM": int(dim),
+        "COMPACT": kernel.support is not None,
+        "UNIFORM_H": bool(uniform_h),
+    }
+    # the scheme: its marked functions, compiled against each other
+    scheme_globals = dict(vars(scheme_module), **consts)
+    ns = types.ModuleType(f"{scheme_module.__name__}[{tag}]")
+    for name, fn in list(vars(scheme_module).items()):
+        flavour = getattr(fn, "_toystar_flavour", None)
+        if flavour is not None and isinstance(fn, types.FunctionType):
+            compiled = _compile(fn, flavour, scheme_globals, tag)
+            scheme_globals[name] = compiled
+            setattr(ns, name, compiled)
+    # the traversals, with S the compiled scheme
+    trav_globals = dict(vars(traversal), S=ns, **consts)
+    compiled = {}
+    for name, flavour in traversal.TEMPLATES.items():
+        compiled[name] = _compile(getattr(traversal, name), flavour, trav_globals, tag)
+        trav_globals[name] = compiled[name]
+    return Loops(
+        tag,
+        ns,
+        compiled["density_gather"],
+        compiled["force_gather"],
+        compiled["density_pairs"],
+        compiled["force_pairs"],
+    )
+
+
+class Traversal:
+    """One force evaluation's neighbour structure: the cell-sorted arrays and
+    the grid, and which loop family runs (gather or pair-once).
+
+    Parameters
+    ----------
+    loops : a :class:`Loops` from :func:`build`.
+    x, y, z : (N,) position components in the cell order.
+    m, h : (N,) masses and smoothing lengths in the cell order.
+    grid : ``(start, lo, nc, cs)`` of :func:`toystar.neighbours.cells.sort_by_cell`.
+    reach : stencil half-width of the gather loops.
+    cutoff : interaction radius in units of h (the kernel's support, the
+        Gaussian's truncation radius, or inf for all pairs).
+    pair_once : run the pair-once loops (compact kernel, reach 1).
+    work : three (N,) arrays, work space of the pair-once force loop.
+    """
+
+    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once, work=None):
+        self.loops = loops
+        self.scheme = loops.scheme
+        self.x, self.y, self.z, self.m, self.h = x, y, z, m, h
+        self.inv_h = np.divide(1.0, h)
+        self.start, self.lo, self.nc, self.cs = grid
+        self.reach = reach
+        self.cutoff = float(cutoff) if math.isfinite(cutoff) else math.inf
+        self.pair_once = pair_once
+        self.work = work
+
+    def density(self, D):
+        """Run the scheme's density loop on its fields ``D`` (a tuple of arrays)."""
+        lp = self.loops
+        if self.pair_once:
+            lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, D)
+        else:
+            lp.density_gather(
+                self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs,
+                self.reach, D,
+            )  # fmt: skip
+
+    def force(self, F, acc):
+        """Run the scheme's force loop on its fields ``F``; ``acc`` (N, 3) gets
+        the pair accelerations."""
+        lp = self.loops
+        if self.pair_once:
+            ax, ay, az = self.work
+            lp.force_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, F, ax, ay, az, acc)
+        else:
+            lp.force_gather(
+                self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs,
+                self.reach, F, acc,
+            )  # fmt: skip

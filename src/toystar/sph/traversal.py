@@ -1,0 +1,343 @@
+"""The neighbour traversals, written once for every scheme and kernel.
+
+These are templates: :func:`toystar.sph.build.build` copies them with five
+names bound to one run's choices and compiles each copy (numba), so the
+scheme's pair interactions and the kernel inline into the loops:
+
+- ``S``: the scheme (a namespace of compiled pair and per-particle
+  functions, :mod:`toystar.sph.schemes`),
+- ``K``: the kernel module (``f``, ``df``, ``sigma``),
+- ``DIM``: 1, 2 or 3,
+- ``COMPACT``: the kernel vanishes at its support, so no cut is tested,
+- ``UNIFORM_H``: every particle has the same h.
+
+A scheme sees one pair at a time; it never sees cells or threads
+(SWIFT's split of ``runner_doiact_functions_hydro.h`` and
+``hydro/*/hydro_iact.h``). What the traversal hands to a scheme:
+
+- density loop: ``dx, dy, dz = r_i - r_j`` (components beyond ``DIM`` are
+  the constant 0.0), ``r``, and the kernel *shapes* ``fi = f(r / h_i)``,
+  ``dfi = f'(r / h_i)`` (and ``fj, dfj`` with h_j in the pair-once loops).
+  Every density-loop sum of particle i uses h_i only, so the scheme
+  normalises once per particle (sigma_d / h_i^d) in ``density_finish``.
+- force loop: ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so
+  that grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
+  coefficient g of the central pair acceleration,
+  a_i -= m_j g (r_i - r_j) and a_j += m_i g (r_i - r_j), which the
+  traversal applies: linear and angular momentum are conserved by
+  construction for every scheme.
+
+Two families, equal to round-off and both independent of the thread count:
+
+- gather (``density_gather``, ``force_gather``): parallel over particles i,
+  candidates j from the ``reach`` cells around i's cell (cells of side at
+  least the interaction radius / reach, see
+  :func:`toystar.neighbours.cells.sort_by_cell`), each i writes only its own
+  outputs. The pair j = i is visited (r = 0): it is the self term of a
+  density sum, and adds nothing to a force (grad W(0) = 0).
+- pair-once (``density_pairs``, ``force_pairs``): a compact kernel and cells
+  at least as wide as the largest support; each pair evaluated once and
+  added to both particles (2x fewer kernel evaluations); see the comment
+  above :func:`_row_span` for the order that keeps results independent of
+  the thread count. Per-particle h is allowed (``UNIFORM_H`` false): each
+  side of a pair then uses its own h.
+
+Arrays are in the cell-sorted order; positions come as three contiguous
+component arrays ``x, y, z`` (N,) (unused components zero), which lets LLVM
+vectorise the inner loops. ``inv_h`` (N,) holds 1 / h, computed outside the
+loops: given 1.0 / h[i] in the same function, LLVM's reassociation turns
+r * (1 / h) back into a division per pair (measured: 1.5x slower loops). Candidate indices are unsigned so numba emits
+plain loads without the negative-index wrap-around.
+"""
+
+import math
+
+import numpy as np
+
+from .._numba import prange
+from ..neighbours.cells import grid_point, stencil
+
+# Bound by toystar.sph.build for each compiled copy (see the module docstring).
+S = None
+K = None
+DIM = 0
+COMPACT = False
+UNIFORM_H = False
+
+
+def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
+    """Density loop, gather form: for every i the scheme's density sums over
+    the j with r_ij < cutoff h_i (the kernel's support when ``COMPACT``)."""
+    n = x.shape[0]
+    for i in prange(n):
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        hi = h[i]
+        inv_hi = inv_h[i]
+        rc2 = (cutoff * hi) ** 2
+        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+        ci = S.density_start(i, D)
+        s = S.density_zero()
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if COMPACT or r2 < rc2:
+                        r = math.sqrt(r2)
+                        q = r * inv_hi
+                        s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q), K.df(q), D)
+        S.density_clear(i, D)
+        S.density_add(i, s, D)
+        S.density_finish(i, hi, D)
+
+
+def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc):
+    """Force loop, gather form: for every i the pairs with
+    r_ij < cutoff max(h_i, h_j); each side's kernel gradient is cut at its
+    own h. ``acc`` (N, 3) is overwritten with the pair accelerations."""
+    n = x.shape[0]
+    sig = K.sigma(DIM)
+    for i in prange(n):
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        hi = h[i]
+        inv_hi = inv_h[i]
+        norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
+        rci2 = (cutoff * hi) ** 2
+        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+        ci = S.force_start(i, F)
+        s = S.force_zero()
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if UNIFORM_H:
+                        if COMPACT or r2 < rci2:
+                            r = math.sqrt(r2)
+                            fi = norm_i * K.df(r * inv_hi) / max(r, 1e-300)
+                            g, s = S.force_gather(s, ci, j, dx, dy, dz, r, fi, fi, F)
+                            ax -= m[j] * g * dx
+                            ay -= m[j] * g * dy
+                            az -= m[j] * g * dz
+                    else:
+                        hj = h[j]
+                        rcj2 = (cutoff * hj) ** 2
+                        if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
+                            r = math.sqrt(r2)
+                            inv_r = 1.0 / r
+                            fi = norm_i * K.df(r * inv_hi) * inv_r if r2 < rci2 else 0.0
+                            inv_hj = inv_h[j]
+                            fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj) * inv_r if r2 < rcj2 else 0.0
+                            g, s = S.force_gather(s, ci, j, dx, dy, dz, r, fi, fj, F)
+                            ax -= m[j] * g * dx
+                            ay -= m[j] * g * dy
+                            az -= m[j] * g * dz
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        S.force_clear(i, F)
+        S.force_add(i, s, F)
+        S.force_finish(i, F)
+
+
+# ---------------------------------------------------------------------------
+# Each pair once. Cells are visited row by row (a row is the cells of fixed
+# grid axes 0 and 1); a particle's partners are the later particles of its
+# own cell, the next cell of its row, and the three cells of each "forward"
+# row: (a, b+1), and in 3D also (a+1, b-1), (a+1, b), (a+1, b+1) (in 1D and
+# 2D axis 0 has a single cell). Processing row (a, b) writes to particles of
+# rows with the same or the next index on the outermost active axis only, so
+# rows of even index on that axis are processed in parallel, then rows of
+# odd index. Each particle then receives its contributions in a fixed order
+# (its phase-0 writer, then its phase-1 writer, each a single thread going
+# through its row in order): results do not depend on the thread count, as
+# with the gather loops, and are equal to them to round-off. In 1D the
+# single row is processed by one thread.
+
+
+def _row_span(a, b, c, nc, start):
+    """Candidates in cells c-1 .. c+1 of row (a, b): one range of particles,
+    empty when the row lies outside the grid."""
+    if a >= nc[0] or b < 0 or b >= nc[1]:
+        return 0, 0
+    row = (a * nc[1] + b) * nc[2]
+    return start[row + max(c - 1, 0)], start[row + min(c + 2, nc[2])]
+
+
+def _cell_spans(a, b, c, nc, start):
+    """Partners of the particles of cell c of row (a, b): the end of the own
+    and next cell of the row (the range starts after each particle), then the
+    spans of the forward rows (a, b+1), (a+1, b-1), (a+1, b), (a+1, b+1)."""
+    row = (a * nc[1] + b) * nc[2]
+    end = start[row + min(c + 2, nc[2])]
+    return (
+        end,
+        _row_span(a, b + 1, c, nc, start),
+        _row_span(a + 1, b - 1, c, nc, start),
+        _row_span(a + 1, b, c, nc, start),
+        _row_span(a + 1, b + 1, c, nc, start),
+    )
+
+
+def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
+    """Each pair once for the particles of row (a, b): the scheme's density
+    terms of both particles (W(r, h_i) for i, W(r, h_j) for j)."""
+    row = (a * nc[1] + b) * nc[2]
+    for c in range(nc[2]):
+        end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+        for i in range(start[row + c], start[row + c + 1]):
+            xi = x[i]
+            yi = y[i]
+            zi = z[i]
+            mi = m[i]
+            inv_hi = inv_h[i]
+            ci = S.density_start(i, D)
+            s = S.density_zero()
+            for j0, j1 in ((i + 1, end), s1, s2, s3, s4):
+                for j in range(np.uint64(j0), np.uint64(j1)):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    qi = r * inv_hi
+                    fi = K.f(qi)
+                    dfi = K.df(qi)
+                    if UNIFORM_H:
+                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fi, dfi, D)
+                    else:
+                        qj = r * inv_h[j]
+                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, K.f(qj), K.df(qj), D)
+            S.density_add(i, s, D)
+
+
+def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
+    """Density loop, each pair once (compact kernel; cells at least as wide
+    as the largest support). The pair r = 0 of a particle with itself is
+    added first, as the gather loop's sum would hold it."""
+    n = x.shape[0]
+    f0 = K.f(0.0)
+    df0 = K.df(0.0)
+    for i in prange(n):
+        S.density_clear(i, D)
+        s = S.density_gather(S.density_zero(), S.density_start(i, D), i, m[i], 0.0, 0.0, 0.0, 0.0, f0, df0, D)
+        S.density_add(i, s, D)
+    outer = 0 if DIM == 3 else 1
+    for colour in range(2):
+        count = (nc[outer] - colour + 1) // 2
+        for t in prange(count):
+            u = colour + 2 * t
+            if outer == 0:
+                for b in range(nc[1]):
+                    _density_row(x, y, z, m, h, inv_h, start, nc, u, b, D)
+            else:
+                for a in range(nc[0]):
+                    _density_row(x, y, z, m, h, inv_h, start, nc, a, u, D)
+    for i in prange(n):
+        S.density_finish(i, h[i], D)
+
+
+def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
+    """Each pair once for the particles of row (a, b): the scheme's force
+    terms, the pair acceleration added to i and, with m_i for m_j, taken
+    from j. r = 0 (a coincident particle) has dx = 0 and f'(0) = 0; the
+    max() only avoids 0 / 0."""
+    sig = K.sigma(DIM)
+    row = (a * nc[1] + b) * nc[2]
+    for c in range(nc[2]):
+        end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+        for i in range(start[row + c], start[row + c + 1]):
+            xi = x[i]
+            yi = y[i]
+            zi = z[i]
+            mi = m[i]
+            inv_hi = inv_h[i]
+            norm_i = sig * inv_hi ** (DIM + 1)
+            ci = S.force_start(i, F)
+            s = S.force_zero()
+            sx = 0.0
+            sy = 0.0
+            sz = 0.0
+            for j0, j1 in ((i + 1, end), s1, s2, s3, s4):
+                for j in range(np.uint64(j0), np.uint64(j1)):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    inv_r = 1.0 / max(r, 1e-300)
+                    fi = norm_i * K.df(r * inv_hi) * inv_r
+                    if UNIFORM_H:
+                        fj = fi
+                    else:
+                        inv_hj = inv_h[j]
+                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj) * inv_r
+                    g, s = S.force_both(s, ci, i, j, dx, dy, dz, r, fi, fj, F)
+                    gi = m[j] * g
+                    gj = mi * g
+                    sx -= gi * dx
+                    ax[j] += gj * dx
+                    if DIM >= 2:
+                        sy -= gi * dy
+                        ay[j] += gj * dy
+                    if DIM == 3:
+                        sz -= gi * dz
+                        az[j] += gj * dz
+            ax[i] += sx
+            ay[i] += sy
+            az[i] += sz
+            S.force_add(i, s, F)
+
+
+def force_pairs(x, y, z, m, h, inv_h, start, nc, F, ax, ay, az, acc):
+    """Force loop, each pair once. ``ax, ay, az`` (N,) are work space (three
+    separate arrays: rows of one array would defeat the alias checks that
+    let LLVM vectorise); ``acc`` (N, 3) is overwritten."""
+    n = x.shape[0]
+    for i in prange(n):
+        ax[i] = 0.0
+        ay[i] = 0.0
+        az[i] = 0.0
+        S.force_clear(i, F)
+    outer = 0 if DIM == 3 else 1
+    for colour in range(2):
+        count = (nc[outer] - colour + 1) // 2
+        for t in prange(count):
+            u = colour + 2 * t
+            if outer == 0:
+                for b in range(nc[1]):
+                    _force_row(x, y, z, m, h, inv_h, start, nc, u, b, F, ax, ay, az)
+            else:
+                for a in range(nc[0]):
+                    _force_row(x, y, z, m, h, inv_h, start, nc, a, u, F, ax, ay, az)
+    for i in prange(n):
+        acc[i, 0] = ax[i]
+        acc[i, 1] = ay[i]
+        acc[i, 2] = az[i]
+        S.force_finish(i, F)
+
+
+#: template name -> how build compiles its copies
+TEMPLATES = {
+    "density_gather": "parallel_sum",
+    "force_gather": "parallel_sum",
+    "_row_span": "inline",
+    "_cell_spans": "inline",
+    "_density_row": "serial_sum",
+    "density_pairs": "parallel_sum",
+    "_force_row": "serial_sum",
+    "force_pairs": "parallel_sum",
+}
