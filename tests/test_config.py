@@ -42,7 +42,7 @@ CATALOGUE = [
     (_with(replace={"dim = 2": "dim = 4"}), ["'dim'", "4", "1, 2 or 3"]),
     (_with(replace={"dim = 2": "dim = 0"}), ["'dim'", "0"]),
     (_with(replace={"dim = 2": 'dim = "2"'}), ["'dim'", "'2'"]),
-    (_with(replace={'kernel = "cubic"': 'kernel = "quintic"'}), ["'kernel'", "'quintic'", "cubic", "gaussian"]),
+    (_with(replace={'kernel = "cubic"': 'kernel = "sextic"'}), ["'kernel'", "'sextic'", "cubic", "wendland_c4"]),
     (_with(replace={"dt = 0.04": "dt = 0.0"}), ["'dt'", "0.0", "greater than 0"]),
     (_with(replace={"dt = 0.04": "dt = -0.1"}), ["'dt'", "-0.1", "greater than 0"]),
     (_with(replace={"dt = 0.04": "dt = nan"}), ["'dt'", "nan", "finite"]),

@@ -18,11 +18,11 @@ def _compiled(kernel):
 
     @numba.njit
     def w(r, h, dim):
-        return sigma(dim) / h**dim * f(r / h)
+        return sigma(dim) / h**dim * f(r / h, dim)
 
     @numba.njit
     def dw(r, h, dim):
-        return sigma(dim) / h ** (dim + 1) * df(r / h)
+        return sigma(dim) / h ** (dim + 1) * df(r / h, dim)
 
     return w, dw
 
@@ -45,8 +45,9 @@ def test_derivative_matches_finite_differences(name, dim):
     # central differences with step 1e-6 h have truncation error ~1e-12 W'''
     k = KERNELS[name]
     h = 0.8
-    r = np.linspace(0.01, 2.0 * h * 0.999, 157)
-    r = r[np.abs(r / h - 1.0) > 1e-3]  # the cubic's second derivative jumps at q = 1
+    r = np.linspace(0.01, (k.support or 3.0) * h * 0.999, 157)
+    # the splines' higher derivatives jump at the knots q = 1, 2
+    r = r[(np.abs(r / h - 1.0) > 1e-3) & (np.abs(r / h - 2.0) > 1e-3)]
     eps = 1e-6 * h
     fd = (k.w_numpy(r + eps, h, dim) - k.w_numpy(r - eps, h, dim)) / (2 * eps)
     scale = abs(k.dwdr_numpy(r, h, dim)).max()
@@ -62,6 +63,34 @@ def test_compiled_equals_numpy_twin(name, dim):
     for r in np.linspace(0.0, 3.0 * h, 41):
         assert _w(r, h, dim) == pytest.approx(float(k.w_numpy(r, h, dim)), rel=1e-14, abs=1e-300)
         assert _dw(r, h, dim) == pytest.approx(float(k.dwdr_numpy(r, h, dim)), rel=1e-14, abs=1e-300)
+
+
+@pytest.mark.parametrize("name", sorted(KERNELS))
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_swift_gamma_is_support_over_twice_the_kernel_sigma(name, dim):
+    # SWIFT's h = H / gamma_K with gamma_K = H / (2 sigma), sigma^2 = <r^2> / d
+    # (Dehnen & Aly 2012, table 1); the table holds 7 digits
+    k = KERNELS[name]
+    if k.support is None:
+        pytest.skip("the truncated Gaussian borrows the cubic spline's gamma")
+    H = k.support * 1.0
+    knots = [1.0, 2.0]
+    m0, _ = quad(lambda r: r ** (dim - 1) * k.w_numpy(r, 1.0, dim), 0.0, H, points=knots, limit=200)
+    m2, _ = quad(lambda r: r ** (dim + 1) * k.w_numpy(r, 1.0, dim), 0.0, H, points=knots, limit=200)
+    assert k.swift_gamma[dim - 1] == pytest.approx(H / (2.0 * math.sqrt(m2 / m0 / dim)), rel=1e-6)
+
+
+@pytest.mark.parametrize("name", [n for n in sorted(KERNELS) if KERNELS[n].support is not None])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_compact_kernels_vanish_smoothly_at_their_support(name, dim):
+    # W and dW/dr go to zero at the support (no jump for the force to feel),
+    # and W decreases monotonically from the centre
+    k = KERNELS[name]
+    H = k.support
+    assert k.w_numpy(H, 1.0, dim) == 0.0 and k.w_numpy(H * 1.01, 1.0, dim) == 0.0
+    assert abs(k.dwdr_numpy(H * (1 - 1e-6), 1.0, dim)) < 1e-9 * abs(k.dwdr_numpy(0.5 * H, 1.0, dim))
+    r = np.linspace(0.0, H, 301)
+    assert np.all(np.diff(k.w_numpy(r, 1.0, dim)) <= 0.0)
 
 
 def test_cubic_compact_support_and_gaussian_exponent():

@@ -51,7 +51,9 @@ def test_kernel_derivative_consistency(name, dim, q):
 
 @settings(max_examples=30, deadline=None)
 @given(
-    name=kernel_names,
+    # antisymmetry is the traversal's (kernel-independent) doing; two kernels
+    # keep the compilations this test triggers few
+    name=st.sampled_from(["cubic", "gaussian"]),
     dim=dims,
     n=st.integers(2, 60),
     seed=st.integers(0, 2**32 - 1),

@@ -92,6 +92,15 @@ def test_equilibrium_error_decreases_with_n(kernel):
     assert errs[2] < 0.006
 
 
+@pytest.mark.parametrize("kernel", ["quintic", "wendland_c2", "wendland_c4", "wendland_c6"])
+def test_newer_kernels_relax_to_the_exact_profile(kernel):
+    # N = 400, h = 1.3 spacings: measured quintic 0.0080, Wendland C2 0.0044,
+    # C4 0.0072, C6 0.0122 (C4 and C6 are wider-bodied: at the same h they
+    # smooth more of the surface). A normalisation 10% off gives about 0.1,
+    # support 2h read as H gives O(1): 0.015 separates them.
+    assert equilibrium_l1(kernel, 400) < 0.015
+
+
 def test_3d_star_relaxes_to_the_exact_profile():
     # eq. (22) generalised to 3D (docs/equations.md); measured 0.0145 at N = 2000
     assert equilibrium_l1("cubic", 2000, dim=3) < 0.025

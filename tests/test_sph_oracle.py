@@ -18,11 +18,24 @@ def _random_particles(rng, n, dim, varying_h, spread=1.0, h0=0.15):
     return pos, m, h
 
 
-@pytest.mark.parametrize("name", sorted(KERNELS))
-@pytest.mark.parametrize("dim", [1, 2, 3])
-@pytest.mark.parametrize("mode", ["cells", "all_pairs"])
-@pytest.mark.parametrize("varying_h", [False, True])
-@pytest.mark.parametrize("reach", [1, 2, 3])
+# The report's two kernels over every traversal option; each newer kernel in
+# every dimension through the per-particle-h gather loop (the traversal is
+# kernel-independent code, the kernel functions themselves are checked
+# against their numpy twins in test_kernels.py; each extra combination costs
+# a compilation of several seconds).
+ORACLE_CASES = [
+    (name, dim, mode, varying_h, reach)
+    for name in ("cubic", "gaussian")
+    for dim in (1, 2, 3)
+    for mode in ("cells", "all_pairs")
+    for varying_h in (False, True)
+    for reach in (1, 2, 3)
+] + [
+    (name, dim, "cells", True, 1) for name in sorted(KERNELS) if name not in ("cubic", "gaussian") for dim in (1, 2, 3)
+]
+
+
+@pytest.mark.parametrize("name,dim,mode,varying_h,reach", ORACLE_CASES)
 def test_compiled_equals_oracle(name, dim, mode, varying_h, reach, rng):
     kernel = KERNELS[name]
     pos, m, h = _random_particles(rng, 300, dim, varying_h)
@@ -49,19 +62,28 @@ def test_pair_forces_sum_to_zero(rng):
     assert np.abs(total).max() < 1e-13 * (m[perm][:, None] * np.abs(acc)).sum()
 
 
-@pytest.mark.parametrize("dim", [1, 2, 3])
-@pytest.mark.parametrize("n", [300, 2000])
-@pytest.mark.parametrize("varying_h", [False, True])
-def test_pair_once_loops_equal_oracle(dim, n, varying_h, rng):
+# cubic: every dimension, both kinds of h, two sizes; the newer compact
+# kernels in 2D with per-particle h (the general path; their 1D and 3D
+# functions are checked through the gather loops above)
+PAIR_ONCE_CASES = [
+    ("cubic", dim, n, varying_h) for dim in (1, 2, 3) for n in (300, 2000) for varying_h in (False, True)
+]
+PAIR_ONCE_CASES += [(name, 2, 2000, True) for name in sorted(KERNELS) if KERNELS[name].support and name != "cubic"]
+
+
+@pytest.mark.parametrize("name,dim,n,varying_h", PAIR_ONCE_CASES)
+def test_pair_once_loops_equal_oracle(name, dim, n, varying_h, rng):
     # the pair-once loops (compact kernel; one h, or each side of a pair with
     # its own h) against the N x N oracle, which sums the same pairs in
     # another order
-    kernel = KERNELS["cubic"]
+    kernel = KERNELS[name]
     pos, m, h = _random_particles(rng, n, dim, varying_h, h0=0.15 * (300 / n) ** (1 / dim))
-    perm, rho, P, acc = sph.evaluate(pos, m, h, "cubic", dim, pair_once=True)
-    rho_o = oracle.density(pos, m, h, kernel, dim, 2.0)[perm]
+    perm, rho, P, acc = sph.evaluate(pos, m, h, name, dim, pair_once=True)
+    rho_o = oracle.density(pos, m, h, kernel, dim, kernel.support)[perm]
     np.testing.assert_allclose(rho, rho_o, rtol=1e-12)
-    acc_o = oracle.pressure_acceleration(pos, m, h, eos.pressure(rho_o, 0.1, 1.0), rho_o, kernel, dim, 2.0)[perm]
+    acc_o = oracle.pressure_acceleration(pos, m, h, eos.pressure(rho_o, 0.1, 1.0), rho_o, kernel, dim, kernel.support)[
+        perm
+    ]
     np.testing.assert_allclose(acc[:, :dim], acc_o, rtol=0, atol=1e-12 * np.abs(acc_o).max())
     assert np.all(acc[:, dim:] == 0.0)
     # each pair once with opposite signs: total momentum vanishes to round-off

@@ -13,7 +13,7 @@ inlined. A new kernel is added by writing its module and registering it in
 from dataclasses import dataclass
 from types import ModuleType
 
-from . import cubic, gaussian
+from . import cubic, gaussian, quintic, wendland
 
 
 @dataclass(frozen=True)
@@ -40,14 +40,19 @@ class Kernel:
         return self.module.dwdr_numpy(r, h, dim)
 
 
-# SWIFT's h is the support radius divided by gamma_K; for the cubic spline
-# gamma_K = 1.732051 (1D), 1.778002 (2D), 1.825742 (3D) (Dehnen & Aly 2012,
-# table 1). For the truncated Gaussian toystar uses the same constants.
+# SWIFT's h is the support radius H divided by gamma_K = H / (2 sigma_K),
+# sigma_K^2 = <r^2> / d the kernel's second moment (Dehnen & Aly 2012, table
+# 1; recomputed by quadrature in tests/test_kernels.py), by dimension 1, 2, 3.
+# For the truncated Gaussian toystar uses the cubic spline's constants.
 _CUBIC_GAMMA = (1.732051, 1.778002, 1.825742)
 
 KERNELS = {
     "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA),
     "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA),
+    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775)),
+    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492)),
+    "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940)),
+    "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490)),
 }
 
 

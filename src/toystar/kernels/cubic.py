@@ -34,7 +34,7 @@ def sigma(dim):
 
 
 @inline
-def f(q):
+def f(q, dim):
     """Shape f(q) of eq. (5), written without branches:
     f = 1/4 max(2 - q, 0)^3 - max(1 - q, 0)^3 (so the loops vectorise)."""
     a = max(2.0 - q, 0.0)
@@ -43,7 +43,7 @@ def f(q):
 
 
 @inline
-def df(q):
+def df(q, dim):
     """f'(q) of eq. (5), branch-free: -3/4 max(2 - q, 0)^2 + 3 max(1 - q, 0)^2."""
     a = max(2.0 - q, 0.0)
     b = max(1.0 - q, 0.0)

@@ -27,13 +27,13 @@ def sigma(dim):
 
 
 @inline
-def f(q):
+def f(q, dim):
     """Shape f(q) = exp(-q^2) of eq. (4)."""
     return math.exp(-q * q)
 
 
 @inline
-def df(q):
+def df(q, dim):
     """f'(q) = -2 q exp(-q^2)."""
     return -2.0 * q * math.exp(-q * q)
 

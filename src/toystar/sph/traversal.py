@@ -91,7 +91,7 @@ def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
                     if COMPACT or r2 < rc2:
                         r = math.sqrt(r2)
                         q = r * inv_hi
-                        s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q), K.df(q), D)
+                        s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
         S.density_clear(i, D)
         S.density_add(i, s, D)
         S.density_finish(i, hi, D)
@@ -129,7 +129,7 @@ def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc)
                     if UNIFORM_H:
                         if COMPACT or r2 < rci2:
                             r = math.sqrt(r2)
-                            fi = norm_i * K.df(r * inv_hi) / max(r, 1e-300)
+                            fi = norm_i * K.df(r * inv_hi, DIM) / max(r, 1e-300)
                             g, s = S.force_gather(s, ci, j, dx, dy, dz, r, fi, fi, F)
                             ax -= m[j] * g * dx
                             ay -= m[j] * g * dy
@@ -140,9 +140,9 @@ def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc)
                         if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
                             r = math.sqrt(r2)
                             inv_r = 1.0 / r
-                            fi = norm_i * K.df(r * inv_hi) * inv_r if r2 < rci2 else 0.0
+                            fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
                             inv_hj = inv_h[j]
-                            fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj) * inv_r if r2 < rcj2 else 0.0
+                            fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
                             g, s = S.force_gather(s, ci, j, dx, dy, dz, r, fi, fj, F)
                             ax -= m[j] * g * dx
                             ay -= m[j] * g * dy
@@ -215,13 +215,15 @@ def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
                     dz = zi - z[j] if DIM == 3 else 0.0
                     r = math.sqrt(dx * dx + dy * dy + dz * dz)
                     qi = r * inv_hi
-                    fi = K.f(qi)
-                    dfi = K.df(qi)
+                    fi = K.f(qi, DIM)
+                    dfi = K.df(qi, DIM)
                     if UNIFORM_H:
                         s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fi, dfi, D)
                     else:
                         qj = r * inv_h[j]
-                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, K.f(qj), K.df(qj), D)
+                        fj = K.f(qj, DIM)
+                        dfj = K.df(qj, DIM)
+                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             S.density_add(i, s, D)
 
 
@@ -230,8 +232,8 @@ def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
     as the largest support). The pair r = 0 of a particle with itself is
     added first, as the gather loop's sum would hold it."""
     n = x.shape[0]
-    f0 = K.f(0.0)
-    df0 = K.df(0.0)
+    f0 = K.f(0.0, DIM)
+    df0 = K.df(0.0, DIM)
     for i in prange(n):
         S.density_clear(i, D)
         s = S.density_gather(S.density_zero(), S.density_start(i, D), i, m[i], 0.0, 0.0, 0.0, 0.0, f0, df0, D)
@@ -279,12 +281,12 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
                     dz = zi - z[j] if DIM == 3 else 0.0
                     r = math.sqrt(dx * dx + dy * dy + dz * dz)
                     inv_r = 1.0 / max(r, 1e-300)
-                    fi = norm_i * K.df(r * inv_hi) * inv_r
+                    fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
                     if UNIFORM_H:
                         fj = fi
                     else:
                         inv_hj = inv_h[j]
-                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj) * inv_r
+                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
                     g, s = S.force_both(s, ci, i, j, dx, dy, dz, r, fi, fj, F)
                     gi = m[j] * g
                     gj = mi * g
