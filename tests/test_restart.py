@@ -34,8 +34,14 @@ def assert_same(a, b):
     assert a.step == b.step and a.time == b.time
 
 
-def test_stop_and_restart_is_bit_identical(tmp_path):
-    cfg = make_config(damping=0.7, steps=30, output_every=10, body=[{"n_particles": 120}])
+@pytest.mark.parametrize(
+    "physics",
+    [{}, {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0}],
+    ids=["report", "standard"],
+)
+def test_stop_and_restart_is_bit_identical(tmp_path, physics):
+    over = {"damping": 0.7, **physics}
+    cfg = make_config(steps=30, output_every=10, body=[{"n_particles": 120}], **over)
     whole, _ = start_run(cfg, tmp_path / "whole", progress=False)
     sim = Simulation(cfg)
     sim.run(on_output=RunWriter(tmp_path / "parts", cfg), should_stop=lambda: sim.step_number == 13)
@@ -46,6 +52,10 @@ def test_stop_and_restart_is_bit_identical(tmp_path):
     a = read_snapshot(snapshot_paths(tmp_path / "whole")[-1])
     b = read_snapshot(snapshot_paths(tmp_path / "parts")[-1])
     assert_same(a, b)
+    np.testing.assert_array_equal(a.u, b.u)
+    assert sorted(a.extra) == sorted(b.extra) == (["alpha", "du", "vsig"] if physics else [])
+    for name in a.extra:
+        np.testing.assert_array_equal(a.extra[name], b.extra[name], err_msg=name)
     # the row written at the stop stays: it describes a real state of the run
     assert [r["step"] for r in read_diagnostics(tmp_path / "parts")] == [0, 10, 13, 20, 30]
 

@@ -37,6 +37,7 @@ class Body(BaseModel):
     radius: Positive = 0.75  # radius of the initial ball (disc, segment)
     center: list[float] | None = None  # centre, length dim; default the origin
     velocity: list[float] | None = None  # bulk velocity, length dim; default zero
+    internal_energy: NonNegative | None = None  # u of every particle (eos = "adiabatic"); default isentropic
 
 
 class RunConfig(BaseModel):
@@ -54,6 +55,11 @@ class RunConfig(BaseModel):
     k: Positive = 0.1  # polytropic constant, P = k rho^(1 + 1/n)
     n: Positive = 1.0  # polytropic index
     damping: NonNegative = 1.0  # eps of eq. (17)
+    eos: Literal["polytropic", "adiabatic"] = "polytropic"  # P = k rho^gamma, or (gamma - 1) rho u with u evolved
+    gamma: Annotated[float, Field(gt=1, le=10)] | None = None  # adiabatic index (eos = "adiabatic"); default 1 + 1/n
+    viscosity: Literal["none", "monaghan"] = "none"  # artificial viscosity (Monaghan 1997)
+    alpha: Annotated[float, Field(ge=0, le=10)] = 1.0  # linear viscosity coefficient
+    beta: Annotated[float, Field(ge=0, le=20)] | None = None  # quadratic viscosity coefficient; default 2 alpha
     gravity: Any = "equilibrium"  # g of eq. (17), or "equilibrium" for eq. (22)
     neighbours: Literal["cells", "all_pairs"] = "cells"  # pair search
     gaussian_cutoff: Annotated[float, Field(gt=0)] = 3.0  # Gaussian truncation radius / h (cells only)
@@ -91,6 +97,17 @@ class RunConfig(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self):
+        if self.gamma is None:
+            self.gamma = 1.0 + 1.0 / self.n
+        elif self.eos == "polytropic" and self.gamma != 1.0 + 1.0 / self.n:
+            raise _KeyError(
+                "gamma",
+                self.gamma,
+                f'is set by n for eos = "polytropic" (1 + 1/n = {1.0 + 1.0 / self.n:g}); '
+                'give gamma only with eos = "adiabatic"',
+            )
+        if self.beta is None:
+            self.beta = 2.0 * self.alpha
         if self.output_every > self.steps:
             raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
         for i, b in enumerate(self.body):
@@ -100,6 +117,9 @@ class RunConfig(BaseModel):
                     setattr(b, key, [0.0] * self.dim)
                 elif len(value) != self.dim:
                     raise _KeyError(f"body[{i}].{key}", value, f"must have dim = {self.dim} components")
+        for i, b in enumerate(self.body):
+            if b.internal_energy is not None and self.eos != "adiabatic":
+                raise _KeyError(f"body[{i}].internal_energy", b.internal_energy, 'is only used with eos = "adiabatic"')
         if not self.allow_overlap:
             for i, a in enumerate(self.body):
                 for j in range(i):
@@ -129,6 +149,19 @@ class RunConfig(BaseModel):
             return self.dt / math.sqrt(self.n_particles / 1000.0)
         return float(self.smoothing_length)
 
+    @property
+    def scheme(self) -> str:
+        """The SPH scheme of :data:`toystar.sph.schemes.SCHEMES` that runs this
+        configuration: "report" for the report's physics (polytrope, no
+        viscosity), "standard" otherwise."""
+        if self.eos == "polytropic" and self.viscosity == "none":
+            return "report"
+        return "standard"
+
+    def resolved_gamma(self) -> float:
+        """Adiabatic index: ``gamma`` (set to 1 + 1/n when the run file gives none)."""
+        return float(self.gamma) if self.gamma is not None else 1.0 + 1.0 / self.n
+
     def resolved_gravity(self) -> float:
         """g: the number given, or eq. (22) with the total mass and the first body's radius."""
         if self.gravity == "equilibrium":
@@ -139,7 +172,7 @@ class RunConfig(BaseModel):
 
     def to_dict(self) -> dict:
         """The resolved configuration (defaults filled in) as plain TOML-able data."""
-        return self.model_dump()
+        return self.model_dump(exclude_none=True)
 
 
 class _KeyError(ValueError):

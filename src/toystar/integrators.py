@@ -27,6 +27,13 @@ def kick_drift(pos, vel, acc, half, dt):
             pos[i, k] += dt * v
 
 
+@pjit
+def axpy1(y, a, x):
+    """y += a x in place for (N,) arrays."""
+    for i in prange(y.shape[0]):
+        y[i] += a * x[i]
+
+
 def leapfrog_kdk(p, dt, accelerate):
     """Leapfrog kick-drift-kick, report eqs. (12)-(14) as corrected (NOTES 6).
 
@@ -38,11 +45,21 @@ def leapfrog_kdk(p, dt, accelerate):
     velocity known when the acceleration is computed (the report's eq. 14
     approximation). Without damping the scheme is symplectic and time
     reversible, second order.
+
+    With an evolved internal energy (``p.u`` and ``p.du`` set) u is kicked
+    like v: u(t + dt/2) = u(t) + dt/2 du/dt(t), u(t + dt) = u(t + dt/2) +
+    dt/2 du/dt(t + dt). ``accelerate(p, lag)`` is told the half step, so a
+    scheme whose forces depend on v and u can predict them to t + dt.
     """
     half = 0.5 * dt
     kick_drift(p.pos, p.vel, p.acc, half, dt)
-    accelerate(p)
+    evolve_u = p.u is not None and p.du is not None
+    if evolve_u:
+        axpy1(p.u, half, p.du)
+    accelerate(p, half)
     axpy(p.vel, half, p.acc)
+    if evolve_u:
+        axpy1(p.u, half, p.du)
 
 
 INTEGRATORS = {

@@ -23,6 +23,15 @@ def _gather_state(perm, pos, vel, mass, h, ids, body, pos_o, vel_o, mass_o, h_o,
         body_o[i] = body[j]
 
 
+@pjit
+def _gather_rows(perm, src, dst):
+    """dst[i] = src[perm[i]] for (N, k) arrays, in parallel."""
+    for i in prange(perm.shape[0]):
+        j = perm[i]
+        for k in range(src.shape[1]):
+            dst[i, k] = src[j, k]
+
+
 @dataclass
 class Particles:
     """State of N SPH particles.
@@ -37,6 +46,15 @@ class Particles:
     rho, pressure : (N,) density and pressure from the last force evaluation.
     ids : (N,) int64 particle ids, 1..N, fixed for the run.
     body : (N,) int32 index of the body the particle started in.
+
+    The standard scheme (viscosity, energy equation) adds, else ``None``:
+
+    u, du : (N,) specific internal energy (evolved with the ideal gas) and
+        its rate du/dt from the last force evaluation.
+    alpha : (N,) artificial viscosity parameter of each particle.
+    vsig : (N,) signal speed of the last force evaluation (Courant step).
+    vpred, upred : velocities (N, 3) and u (N,) the forces see: the
+        leapfrog's prediction to the time of the force evaluation.
     """
 
     pos: np.ndarray
@@ -48,6 +66,12 @@ class Particles:
     pressure: np.ndarray
     ids: np.ndarray
     body: np.ndarray
+    u: np.ndarray | None = None
+    du: np.ndarray | None = None
+    alpha: np.ndarray | None = None
+    vsig: np.ndarray | None = None
+    vpred: np.ndarray | None = None
+    upred: np.ndarray | None = None
     _spare: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
@@ -72,6 +96,8 @@ class Particles:
     #: arrays that carry state from one step to the next (the others are
     #: recomputed from them by every force evaluation)
     STATE = ("pos", "vel", "mass", "h", "ids", "body")
+    #: optional arrays that are reordered with the state when present
+    OPTIONAL = ("u", "alpha", "vpred", "upred")
 
     def reorder(self, perm, xyz):
         """Permute the state arrays (:attr:`STATE`) by ``perm`` (new[i] = old[perm[i]])
@@ -91,3 +117,13 @@ class Particles:
         for name, arr_old, arr_new in zip(self.STATE, old, new, strict=True):
             setattr(self, name, arr_new)
             self._spare[name] = arr_old
+        for name in self.OPTIONAL:
+            arr = getattr(self, name)
+            if arr is None:
+                continue
+            spare = self._spare.get(name)
+            if spare is None or spare.shape != arr.shape:
+                spare = np.empty_like(arr)
+            _gather_rows(perm, arr.reshape(len(arr), -1), spare.reshape(len(arr), -1))
+            setattr(self, name, spare)
+            self._spare[name] = arr

@@ -94,9 +94,22 @@ class Simulation:
         # share between threads (2D, 3D); 2x faster than the gather loops there
         self.pair_once = self.compact and self.dim >= 2 and cfg.neighbours == "cells"
         self._axyz = [np.empty(self.p.n) for _ in range(3)] if self.pair_once else None
-        self.scheme = SCHEMES["report"]
-        self.loops = build("report", cfg.kernel, self.dim, self.uniform_h)
+        self.scheme_name = cfg.scheme
+        self.scheme = SCHEMES[self.scheme_name]
+        self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h)
         self._work = self.scheme.work_arrays(self.p.n)
+        self.evolves_u = cfg.eos == "adiabatic"
+        self.scheme_description = (
+            f"toystar {self.scheme_name} scheme: density summation, "
+            + ("ideal gas with the energy equation" if self.evolves_u else "polytropic EOS")
+            + (
+                f", Monaghan (1997) viscosity alpha = {cfg.alpha:g}, beta = {cfg.beta:g}"
+                if cfg.viscosity != "none"
+                else ""
+            )
+        )
+        if self.scheme_name == "standard":
+            self._standard_arrays(fresh=not resume)
         self._xyz = np.empty((3, self.p.n))  # contiguous components for the loops
         self.time = float(time)
         self.step_number = int(step)
@@ -104,6 +117,24 @@ class Simulation:
         self.runaway_radius = RUNAWAY_FACTOR * max(extent, self.h)
         if not resume:
             self.accelerate(self.p)
+            if self.evolves_u and self._isentropic.any():
+                # bodies without internal_energy start on the adiabat
+                # P = k rho^gamma of their initial SPH density
+                u0 = eos.isentropic_internal_energy(self.p.rho, cfg.k, cfg.resolved_gamma())
+                self.p.u[:] = np.where(self._isentropic[self.p.body], u0, self.p.u)
+                self.accelerate(self.p)
+
+    def _standard_arrays(self, fresh):
+        """The standard scheme's per-particle arrays (:class:`~toystar.particles.Particles`)."""
+        p, n, cfg = self.p, self.p.n, self.cfg
+        p.du = np.zeros(n) if p.du is None else p.du
+        p.vsig = np.zeros(n) if p.vsig is None else p.vsig
+        if p.alpha is None:
+            p.alpha = np.full(n, cfg.alpha if cfg.viscosity != "none" else 0.0)
+        if self.evolves_u and p.u is None:
+            given = np.array([b.internal_energy if b.internal_energy is not None else 0.0 for b in cfg.body])
+            p.u = given[p.body].astype(np.float64)
+        self._isentropic = np.array([b.internal_energy is None for b in cfg.body]) if fresh else np.zeros(1, bool)
 
     # ---- physics ------------------------------------------------------------
     #: stencil half-width in cells (cells are interaction radius / reach wide),
@@ -118,8 +149,13 @@ class Simulation:
         """Smallest cell side: (interaction radius) / reach; inf for all pairs."""
         return self._cell_size
 
-    def accelerate(self, p):
+    def accelerate(self, p, lag=0.0):
         """Fill ``p.rho``, ``p.pressure`` and ``p.acc`` for the current state.
+
+        ``lag``: time from the last force evaluation to the velocities held
+        (the leapfrog's half step); the standard scheme's forces see the
+        predicted v + lag a and u + lag du/dt (second order for velocity-
+        dependent forces, as in GADGET-2's kick-drift-kick).
 
         Reorders the particle arrays by cell first (stable counting sort), so
         neighbours are close in memory, then runs the scheme's loops
@@ -127,6 +163,10 @@ class Simulation:
         (:attr:`pair_once`) and gather otherwise, and adds damping and
         gravity (eq. 17).
         """
+        if self.scheme_name == "standard":
+            p.vpred = np.add(p.vel, lag * p.acc, out=p.vpred)
+            if self.evolves_u:
+                p.upred = np.add(p.u, lag * p.du, out=p.upred)
         perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, self.cell_size(p), max(4 * p.n, 64))
         p.reorder(perm, self._xyz)
         x, y, z = self._xyz
@@ -217,7 +257,8 @@ class Simulation:
     def diagnostics(self) -> dict:
         """Energies and momenta of the current state.
 
-        kinetic = sum m v^2 / 2; thermal = sum m u with u = n k rho^(1/n)
+        kinetic = sum m v^2 / 2; thermal = sum m u with u the evolved
+        internal energy (eos = "adiabatic") or the polytrope's n k rho^(1/n)
         (eos.internal_energy); potential = sum m g r^2 / 2 (the potential of
         the -g r force of eq. 17); momentum = sum m v; angular momentum =
         sum m r x v (3 components; only z is non-zero in 2D).
@@ -225,7 +266,10 @@ class Simulation:
         p = self.p
         m = p.mass
         kin = 0.5 * float(np.sum(m * np.einsum("ij,ij->i", p.vel, p.vel)))
-        therm = float(np.sum(m * eos.internal_energy(p.rho, self.cfg.k, self.cfg.n)))
+        if self.evolves_u:
+            therm = float(np.sum(m * p.u))
+        else:
+            therm = float(np.sum(m * eos.internal_energy(p.rho, self.cfg.k, self.cfg.n)))
         pot = external_potential(p.pos, m, self.gravity)
         mom = (m[:, None] * p.vel).sum(0)
         ang = (m[:, None] * np.cross(p.pos, p.vel)).sum(0)

@@ -15,7 +15,6 @@ import os
 from pathlib import Path
 
 from ..config import dumps_config
-from ..eos import adiabatic_index
 from .snapshot import write_snapshot
 
 DIAGNOSTIC_COLUMNS = ("step", "time", "kinetic", "thermal", "potential", "total", "px", "py", "pz", "Lx", "Ly", "Lz")
@@ -76,7 +75,8 @@ class RunWriter:
             k.name,
             support,
             k.swift_gamma[sim.dim - 1],
-            adiabatic_index(self.cfg.n),
+            self.cfg.resolved_gamma(),
+            sim.scheme_description,
         )
         self.rows = [r for r in self.rows if int(r["step"]) < sim.step_number]
         self.rows.append(sim.diagnostics())

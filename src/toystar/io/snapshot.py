@@ -54,7 +54,12 @@ FIELDS = {
     "BodyIDs": (0, 0, 0, "Index of the body (star) the particle started in"),
     "CodeCoordinates": (0, 1, 0, "Unshifted positions in the code frame (bit-exact, for restarts)"),
     "Accelerations": (0, 1, -2, "Acceleration of eq. (17) at the snapshot (for restarts)"),
+    "InternalEnergyRates": (0, 2, -3, "du/dt of the energy equation at the snapshot (for restarts)"),
+    "ViscosityParameters": (0, 0, 0, "Artificial viscosity parameter alpha of each particle"),
+    "SignalVelocities": (0, 1, -1, "Signal speed v_sig of the last force evaluation (Monaghan 1997)"),
 }
+#: optional fields: snapshot name -> Particles attribute
+OPTIONAL = {"InternalEnergyRates": "du", "ViscosityParameters": "alpha", "SignalVelocities": "vsig"}
 
 REQUIRED = ("Coordinates", "Velocities", "Masses", "ParticleIDs", "Densities", "Pressures", "BodyIDs")
 
@@ -108,9 +113,13 @@ class Snapshot:
     acc: np.ndarray | None
     config_toml: str
     path: Path | None = None
+    u: np.ndarray | None = None
+    extra: dict | None = None  # optional fields by Particles attribute (du, alpha, vsig)
 
 
-def write_snapshot(path, p, time, step, dim, config_toml, kernel_name, support, gamma_k, adiabatic_index):
+def write_snapshot(
+    path, p, time, step, dim, config_toml, kernel_name, support, gamma_k, adiabatic_index, scheme="report"
+):
     """Write particles ``p`` to ``path`` atomically.
 
     Parameters
@@ -122,7 +131,8 @@ def write_snapshot(path, p, time, step, dim, config_toml, kernel_name, support, 
     kernel_name, support : kernel and support radius in units of h (for the
         Gaussian: its truncation radius, 3 for the exact mode).
     gamma_k : support radius / SWIFT's h for this dimension.
-    adiabatic_index : 1 + 1/n.
+    adiabatic_index : gamma (1 + 1/n for the polytrope).
+    scheme : the SPH scheme's description for ``/HydroScheme``.
     """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -136,7 +146,7 @@ def write_snapshot(path, p, time, step, dim, config_toml, kernel_name, support, 
     box[:dim] = hi - lo[:dim] + pad
     coords = p.pos - lo
     coords[:, dim:] = 0.0
-    u = p.pressure / ((adiabatic_index - 1.0) * p.rho)
+    u = p.u if p.u is not None else p.pressure / ((adiabatic_index - 1.0) * p.rho)
     data = {
         "Coordinates": coords,
         "Velocities": p.vel,
@@ -154,15 +164,18 @@ def write_snapshot(path, p, time, step, dim, config_toml, kernel_name, support, 
         "CodeCoordinates": p.pos,
         "Accelerations": p.acc,
     }
+    for name, attr in OPTIONAL.items():
+        if getattr(p, attr) is not None:
+            data[name] = getattr(p, attr)
     try:
-        _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index)
+        _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index, scheme)
         os.replace(tmp, path)
     except OSError as err:  # full disk, unwritable folder: leave no partial file behind
         tmp.unlink(missing_ok=True)
         raise OSError(err.errno, f"cannot write snapshot ({err.strerror or err})", str(path)) from None
 
 
-def _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index):
+def _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index, scheme):
     """The HDF5 layout of FORMAT.md, written to ``tmp``, flushed and fsynced."""
     with h5py.File(tmp, "w") as f:
         npart = np.array([n, 0, 0, 0, 0, 0], dtype=np.int64)
@@ -195,7 +208,7 @@ def _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adi
         hs["Adiabatic index"] = _a(adiabatic_index)
         hs["Kernel function"] = _b(kernel_name)
         hs["Dimension"] = _a(dim, np.int32)
-        hs["Scheme"] = _b("toystar density-summation SPH, polytropic EOS")
+        hs["Scheme"] = _b(scheme)
         f.create_group("SubgridScheme")
         f.create_group("Code").attrs["Code"] = _b("SWIFT")
         ts = f.create_group("Toystar").attrs
@@ -262,6 +275,8 @@ def read_snapshot(path) -> Snapshot:
                 acc=pt["Accelerations"][...] if "Accelerations" in pt else None,
                 config_toml=bytes(ts["RunConfig"]).decode(),
                 path=path,
+                u=pt["InternalEnergies"][...] if "InternalEnergies" in pt else None,
+                extra={attr: pt[name][...] for name, attr in OPTIONAL.items() if name in pt},
             )
         except (KeyError, OSError, ValueError, TypeError) as err:
             raise SnapshotError(f"{path}: damaged or incomplete snapshot ({err})") from None
@@ -286,4 +301,8 @@ def particles_from_snapshot(snap):
     p.pressure = np.ascontiguousarray(snap.pressure, dtype=np.float64)
     if snap.acc is not None:
         p.acc = np.ascontiguousarray(snap.acc, dtype=np.float64)
+    if snap.extra and "du" in snap.extra:  # the energy equation ran: u is evolved state
+        p.u = np.ascontiguousarray(snap.u, dtype=np.float64)
+    for attr, arr in (snap.extra or {}).items():
+        setattr(p, attr, np.ascontiguousarray(arr, dtype=np.float64))
     return p

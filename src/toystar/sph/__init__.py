@@ -14,7 +14,19 @@ from .schemes import SCHEMES
 
 
 def evaluate(
-    pos, mass, h, kernel, dim, cutoff=None, all_pairs=False, reach=1, k=0.1, n=1.0, pair_once=False, scheme="report"
+    pos,
+    mass,
+    h,
+    kernel,
+    dim,
+    cutoff=None,
+    all_pairs=False,
+    reach=1,
+    k=0.1,
+    n=1.0,
+    pair_once=False,
+    scheme="report",
+    standard=None,
 ):
     """Density (eq. 11), pressure (eq. 2) and pressure acceleration (eq. 10).
 
@@ -32,6 +44,10 @@ def evaluate(
     pair_once : use the pair-once loops (compact kernel, reach 1 and the
         cell list only; see :mod:`toystar.sph.traversal`).
     scheme : a name of :data:`toystar.sph.schemes.SCHEMES`.
+    standard : for ``scheme = "standard"``: a dict with ``vel`` (N, 3),
+        ``alpha_i`` (N,) the particles' viscosity parameters, and ``eos``,
+        ``gamma``, ``alpha``, ``beta`` as in the run file (``u`` (N,) with
+        ``eos = "adiabatic"``).
 
     Returns
     -------
@@ -39,6 +55,8 @@ def evaluate(
         (``pos[perm]``).
     rho, pressure : (N,).
     acc : (N, 3).
+    With ``scheme = "standard"``: ``(perm, p)``, p holding ``rho``,
+    ``pressure``, ``acc``, ``du``, ``vsig`` in the cell order.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     mass = np.ascontiguousarray(mass, dtype=np.float64)
@@ -61,5 +79,16 @@ def evaluate(
     work = [np.empty(npart) for _ in range(3)] if pair_once else None
     t = Traversal(loops, x, y, z, mass, h, (start, lo, nc, cs), reach, cutoff, pair_once, work)
     p = SimpleNamespace(rho=np.empty(npart), pressure=np.empty(npart), acc=np.empty((npart, 3)))
-    SCHEMES[scheme].accelerate(t, p, SCHEMES[scheme].work_arrays(npart), SimpleNamespace(k=k, n=n))
+    params = SimpleNamespace(k=k, n=n, **(standard or {}))
+    if scheme == "standard":
+        # vel, u, alpha in the cell order; outputs du and vsig
+        for name, key in (("vel", "vel"), ("u", "u"), ("alpha", "alpha_i")):
+            value = getattr(params, key, None)
+            setattr(p, name, None if value is None else np.ascontiguousarray(value, dtype=np.float64)[perm])
+        p.vpred, p.upred = p.vel, p.u
+        p.du, p.vsig = np.empty(npart), np.empty(npart)
+        params.resolved_gamma = lambda: params.gamma
+    SCHEMES[scheme].accelerate(t, p, SCHEMES[scheme].work_arrays(npart), params)
+    if scheme == "standard":
+        return perm, p
     return perm, p.rho, p.pressure, p.acc

@@ -24,7 +24,6 @@ between the traversals, e.g. the equation of state).
 import functools
 import hashlib
 import math
-import sys
 import types
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,10 +66,17 @@ def _compile(fn, flavour, globs, tag):
     return numba.njit(cache=True, nogil=True, **_FLAVOURS[flavour])(copy)
 
 
-def _source_hash(*modules) -> str:
+@functools.cache
+def _source_hash() -> str:
+    """Hash of every source a compiled copy is built from: the traversals,
+    all schemes (a scheme may use another's functions), the kernels and the
+    cell helpers."""
+    root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha1()
-    for module in modules:
-        digest.update(Path(module.__file__).read_bytes())
+    for folder in ("sph", "sph/schemes", "kernels", "neighbours"):
+        for path in sorted((root / folder).glob("*.py")):
+            digest.update(path.read_bytes())
+    digest.update((root / "_numba.py").read_bytes())
     return digest.hexdigest()[:10]
 
 
@@ -92,12 +98,11 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool) -> Loop
     """Compile (or load from numba's cache, on first use) the traversals of
     scheme ``scheme_name`` with kernel ``kernel_name`` in ``dim`` dimensions;
     ``uniform_h``: every particle has the same h."""
-    from ..neighbours import cells
     from .schemes import SCHEMES
 
     scheme_module = SCHEMES[scheme_name]
     kernel = get_kernel(kernel_name)
-    digest = _source_hash(traversal, scheme_module, kernel.module, cells, sys.modules[__name__])
+    digest = _source_hash()
     tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}_{digest}"
     consts = {
         "K": kernel.module,

@@ -32,3 +32,29 @@ def pressure_acceleration(pos, m, h, pressure, rho, kernel, dim, cutoff=np.inf):
     pr = pressure / rho**2
     coef = m[None, :] * (pr[:, None] + pr[None, :])
     return -(coef[:, :, None] * grad).sum(1)
+
+
+def standard_force(pos, vel, m, h, pressure, rho, cs, alpha, beta_over_alpha, kernel, dim, cutoff=np.inf):
+    """The standard scheme's force loop (:mod:`toystar.sph.schemes.standard`)
+    over all pairs: acceleration (N, dim), du/dt (N,) and v_sig (N,)."""
+    dx, r = _pairs(pos, dim)
+    fi = np.where(r < cutoff * h[:, None], kernel.dwdr_numpy(r, h[:, None], dim), 0.0)
+    fj = np.where(r < cutoff * h[None, :], kernel.dwdr_numpy(r, h[None, :], dim), 0.0)
+    near = (r < cutoff * h[:, None]) | (r < cutoff * h[None, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fi = np.where(r > 0, fi / r, 0.0)
+        fj = np.where(r > 0, fj / r, 0.0)
+        v = np.asarray(vel, dtype=float)[:, :dim]
+        dv = v[:, None, :] - v[None, :, :]
+        vr = (dv * dx).sum(-1)
+        w = np.where(r > 0, np.minimum(vr / r, 0.0), 0.0)
+    pr = pressure / rho**2
+    a_ij = 0.5 * (alpha[:, None] + alpha[None, :])
+    v_sig = a_ij * (0.5 * (cs[:, None] + cs[None, :]) - beta_over_alpha * w)
+    pi = -v_sig * w / (0.5 * (rho[:, None] + rho[None, :]))
+    fbar = 0.5 * (fi + fj)
+    g = pr[:, None] * fi + pr[None, :] * fj + pi * fbar
+    acc = -((m[None, :] * g)[:, :, None] * dx).sum(1)
+    du = (m[None, :] * (pr[:, None] * fi + 0.5 * pi * fbar) * vr).sum(1)
+    vs = np.where(near & (r > 0), cs[:, None] + cs[None, :] - 3.0 * w, 0.0)
+    return acc, du, np.maximum(2.0 * cs, vs.max(1))

@@ -20,8 +20,10 @@ A scheme sees one pair at a time; it never sees cells or threads
   ``dfi = f'(r / h_i)`` (and ``fj, dfj`` with h_j in the pair-once loops).
   Every density-loop sum of particle i uses h_i only, so the scheme
   normalises once per particle (sigma_d / h_i^d) in ``density_finish``.
-- force loop: ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so
-  that grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
+- force loop: the masses, ``dx, dy, dz``, ``r``, ``inv_r = 1 / r`` (0 for
+  r = 0 in effect: r is floored at 1e-300 and every term carries a dx),
+  ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so that
+  grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
   coefficient g of the central pair acceleration,
   a_i -= m_j g (r_i - r_j) and a_j += m_i g (r_i - r_j), which the
   traversal applies: linear and angular momentum are conserved by
@@ -68,91 +70,101 @@ UNIFORM_H = False
 def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
     """Density loop, gather form: for every i the scheme's density sums over
     the j with r_ij < cutoff h_i (the kernel's support when ``COMPACT``)."""
-    n = x.shape[0]
-    for i in prange(n):
-        xi = x[i]
-        yi = y[i]
-        zi = z[i]
-        hi = h[i]
-        inv_hi = inv_h[i]
-        rc2 = (cutoff * hi) ** 2
-        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
-        ci = S.density_start(i, D)
-        s = S.density_zero()
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                row = (a * nc[1] + b) * nc[2]
-                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if COMPACT or r2 < rc2:
-                        r = math.sqrt(r2)
-                        q = r * inv_hi
-                        s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
-        S.density_clear(i, D)
-        S.density_add(i, s, D)
-        S.density_finish(i, hi, D)
+    for i in prange(x.shape[0]):
+        _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D)
+
+
+def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
+    """Particle i of :func:`density_gather` (a compiled function of its own:
+    the parallel loop then holds no tuples, which numba's parfor analysis
+    mishandles, and compiles faster)."""
+    xi = x[i]
+    yi = y[i]
+    zi = z[i]
+    hi = h[i]
+    inv_hi = inv_h[i]
+    rc2 = (cutoff * hi) ** 2
+    g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+    ci = S.density_start(i, D)
+    s = S.density_zero()
+    for a in range(a0, a1):
+        for b in range(b0, b1):
+            row = (a * nc[1] + b) * nc[2]
+            for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                dx = xi - x[j]
+                dy = yi - y[j] if DIM >= 2 else 0.0
+                dz = zi - z[j] if DIM == 3 else 0.0
+                r2 = dx * dx + dy * dy + dz * dz
+                if COMPACT or r2 < rc2:
+                    r = math.sqrt(r2)
+                    q = r * inv_hi
+                    s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
+    S.density_clear(i, D)
+    S.density_add(i, s, D)
+    S.density_finish(i, hi, D)
 
 
 def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc):
     """Force loop, gather form: for every i the pairs with
     r_ij < cutoff max(h_i, h_j); each side's kernel gradient is cut at its
     own h. ``acc`` (N, 3) is overwritten with the pair accelerations."""
-    n = x.shape[0]
+    for i in prange(x.shape[0]):
+        _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc)
+
+
+def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc):
+    """Particle i of :func:`force_gather`."""
     sig = K.sigma(DIM)
-    for i in prange(n):
-        xi = x[i]
-        yi = y[i]
-        zi = z[i]
-        hi = h[i]
-        inv_hi = inv_h[i]
-        norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
-        rci2 = (cutoff * hi) ** 2
-        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
-        ci = S.force_start(i, F)
-        s = S.force_zero()
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                row = (a * nc[1] + b) * nc[2]
-                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if UNIFORM_H:
-                        if COMPACT or r2 < rci2:
-                            r = math.sqrt(r2)
-                            fi = norm_i * K.df(r * inv_hi, DIM) / max(r, 1e-300)
-                            g, s = S.force_gather(s, ci, j, dx, dy, dz, r, fi, fi, F)
-                            ax -= m[j] * g * dx
-                            ay -= m[j] * g * dy
-                            az -= m[j] * g * dz
-                    else:
-                        hj = h[j]
-                        rcj2 = (cutoff * hj) ** 2
-                        if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
-                            r = math.sqrt(r2)
-                            inv_r = 1.0 / r
-                            fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
-                            inv_hj = inv_h[j]
-                            fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
-                            g, s = S.force_gather(s, ci, j, dx, dy, dz, r, fi, fj, F)
-                            ax -= m[j] * g * dx
-                            ay -= m[j] * g * dy
-                            az -= m[j] * g * dz
-        acc[i, 0] = ax
-        acc[i, 1] = ay
-        acc[i, 2] = az
-        S.force_clear(i, F)
-        S.force_add(i, s, F)
-        S.force_finish(i, F)
+    xi = x[i]
+    yi = y[i]
+    zi = z[i]
+    hi = h[i]
+    inv_hi = inv_h[i]
+    norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
+    rci2 = (cutoff * hi) ** 2
+    g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+    ci = S.force_start(i, F)
+    s = S.force_zero()
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for a in range(a0, a1):
+        for b in range(b0, b1):
+            row = (a * nc[1] + b) * nc[2]
+            for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                dx = xi - x[j]
+                dy = yi - y[j] if DIM >= 2 else 0.0
+                dz = zi - z[j] if DIM == 3 else 0.0
+                r2 = dx * dx + dy * dy + dz * dz
+                if UNIFORM_H:
+                    if COMPACT or r2 < rci2:
+                        r = math.sqrt(r2)
+                        inv_r = 1.0 / max(r, 1e-300)
+                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
+                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fi, F)
+                        ax -= m[j] * g * dx
+                        ay -= m[j] * g * dy
+                        az -= m[j] * g * dz
+                else:
+                    rcj2 = (cutoff * h[j]) ** 2
+                    if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
+                        r = math.sqrt(r2)
+                        inv_r = 1.0 / r
+                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
+                        inv_hj = inv_h[j]
+                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
+                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                        ax -= m[j] * g * dx
+                        ay -= m[j] * g * dy
+                        az -= m[j] * g * dz
+    acc[i, 0] = ax
+    acc[i, 1] = ay
+    acc[i, 2] = az
+    S.force_clear(i, F)
+    S.force_add(i, s, F)
+    S.force_finish(i, F)
 
 
 # ---------------------------------------------------------------------------
@@ -227,6 +239,13 @@ def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
             S.density_add(i, s, D)
 
 
+def _density_self(i, m, f0, df0, D):
+    """Clear particle i's density fields and add its pair with itself (r = 0)."""
+    S.density_clear(i, D)
+    s = S.density_gather(S.density_zero(), S.density_start(i, D), i, m[i], 0.0, 0.0, 0.0, 0.0, f0, df0, D)
+    S.density_add(i, s, D)
+
+
 def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
     """Density loop, each pair once (compact kernel; cells at least as wide
     as the largest support). The pair r = 0 of a particle with itself is
@@ -235,9 +254,7 @@ def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
     f0 = K.f(0.0, DIM)
     df0 = K.df(0.0, DIM)
     for i in prange(n):
-        S.density_clear(i, D)
-        s = S.density_gather(S.density_zero(), S.density_start(i, D), i, m[i], 0.0, 0.0, 0.0, 0.0, f0, df0, D)
-        S.density_add(i, s, D)
+        _density_self(i, m, f0, df0, D)
     outer = 0 if DIM == 3 else 1
     for colour in range(2):
         count = (nc[outer] - colour + 1) // 2
@@ -287,7 +304,7 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
                     else:
                         inv_hj = inv_h[j]
                         fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
-                    g, s = S.force_both(s, ci, i, j, dx, dy, dz, r, fi, fj, F)
+                    g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
                     gi = m[j] * g
                     gj = mi * g
                     sx -= gi * dx
@@ -334,8 +351,11 @@ def force_pairs(x, y, z, m, h, inv_h, start, nc, F, ax, ay, az, acc):
 
 #: template name -> how build compiles its copies
 TEMPLATES = {
+    "_density_gather_one": "serial_sum",
     "density_gather": "parallel_sum",
+    "_force_gather_one": "serial_sum",
     "force_gather": "parallel_sum",
+    "_density_self": "serial_sum",
     "_row_span": "inline",
     "_cell_spans": "inline",
     "_density_row": "serial_sum",

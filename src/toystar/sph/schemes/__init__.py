@@ -17,8 +17,8 @@ density loop, on the scheme's tuple of arrays ``D``:
 force loop, on the tuple ``F``:
     ``force_start``, ``force_zero``, ``force_clear``, ``force_add``, ``force_finish``
                                         as above
-    ``force_gather(s, ci, j, dx, dy, dz, r, F_i, F_j, F) -> (g, s)``
-    ``force_both(s, ci, i, j, dx, dy, dz, r, F_i, F_j, F) -> (g, s)``
+    ``force_gather(s, ci, j, m_j, dx, dy, dz, r, inv_r, F_i, F_j, F) -> (g, s)``
+    ``force_both(s, ci, i, j, m_i, m_j, dx, dy, dz, r, inv_r, F_i, F_j, F) -> (g, s)``
                                         g: the symmetric coefficient of the
                                         central pair acceleration (the
                                         traversal applies it to both particles)
@@ -29,8 +29,9 @@ the loops of one force evaluation through a
 scheme's scratch arrays. Tests loop over :data:`SCHEMES`.
 """
 
-from . import report
+from . import report, standard
 
 SCHEMES = {
     "report": report,
+    "standard": standard,
 }

@@ -80,7 +80,7 @@ def force_zero():
 
 
 @interaction
-def force_gather(s, ci, j, dx, dy, dz, r, fi, fj, F):
+def force_gather(s, ci, j, mj, dx, dy, dz, r, inv_r, fi, fj, F):
     """Coefficient g of eq. (10)'s pair term: a_i -= m_j g (r_i - r_j),
     g = (P_i / rho_i^2 + P_j / rho_j^2) (F_i + F_j) / 2."""
     if UNIFORM_H:
@@ -89,7 +89,7 @@ def force_gather(s, ci, j, dx, dy, dz, r, fi, fj, F):
 
 
 @interaction
-def force_both(s, ci, i, j, dx, dy, dz, r, fi, fj, F):
+def force_both(s, ci, i, j, mi, mj, dx, dy, dz, r, inv_r, fi, fj, F):
     """As :func:`force_gather`: g is symmetric in i and j."""
     if UNIFORM_H:
         return (ci[0] + F[0][j]) * fi, s

@@ -1,0 +1,140 @@
+"""The standard scheme (viscosity, energy equation): oracle agreement,
+conservation, and the head-on collision of the physics issue."""
+
+import math
+
+import numpy as np
+import pytest
+
+from toystar import sph
+from toystar.config import parse_config
+from toystar.kernels import KERNELS
+from toystar.simulation import Simulation
+from toystar.sph import oracle
+
+
+def _state(rng, n, dim, varying_h, h0):
+    pos = np.zeros((n, 3))
+    pos[:, :dim] = rng.uniform(-1.0, 1.0, (n, dim))
+    vel = np.zeros((n, 3))
+    vel[:, :dim] = rng.normal(0.0, 0.5, (n, dim)) - 0.8 * pos[:, :dim]  # converging: viscosity acts
+    m = rng.uniform(0.5, 1.5, n) / n
+    h = h0 * (rng.uniform(0.7, 1.3, n) if varying_h else np.ones(n))
+    u = rng.uniform(0.5, 1.5, n)
+    alpha = rng.uniform(0.1, 1.0, n)
+    return pos, vel, m, h, u, alpha
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("varying_h", [False, True])
+@pytest.mark.parametrize("pair_once", [False, True])
+def test_compiled_standard_force_equals_oracle(dim, varying_h, pair_once, rng):
+    # acceleration, du/dt and v_sig of the compiled gather and pair-once loops
+    # against the all-pairs numpy form of the same equations: sums of ~50
+    # terms of both signs, relative round-off ~1e-15 of the largest term
+    n = 400
+    pos, vel, m, h, u, alpha = _state(rng, n, dim, varying_h, 0.2 * (300 / n) ** (1 / dim))
+    kernel = KERNELS["cubic"]
+    params = {"vel": vel, "u": u, "alpha_i": alpha, "eos": "adiabatic", "gamma": 5.0 / 3.0, "alpha": 1.0, "beta": 2.0}
+    perm, p = sph.evaluate(pos, m, h, "cubic", dim, pair_once=pair_once, scheme="standard", standard=params)
+    rho_o = oracle.density(pos, m, h, kernel, dim, 2.0)
+    P_o = (5.0 / 3.0 - 1.0) * rho_o * u
+    cs_o = np.sqrt(5.0 / 3.0 * P_o / rho_o)
+    acc_o, du_o, vs_o = oracle.standard_force(pos, vel, m, h, P_o, rho_o, cs_o, alpha, 2.0, kernel, dim, 2.0)
+    np.testing.assert_allclose(p.rho, rho_o[perm], rtol=1e-12)
+    np.testing.assert_allclose(p.acc[:, :dim], acc_o[perm], rtol=0, atol=1e-12 * np.abs(acc_o).max())
+    np.testing.assert_allclose(p.du, du_o[perm], rtol=0, atol=1e-12 * np.abs(du_o).max())
+    np.testing.assert_allclose(p.vsig, vs_o[perm], rtol=1e-13)
+    assert np.abs(acc_o).max() > 0 and np.abs(du_o).max() > 0
+
+
+def collision(dt, steps, n=600, viscosity="monaghan", eos="adiabatic", h=0.07):
+    """The head-on collision of the physics issue, smaller: two equal discs of
+    radius 0.75 at x = -1 and +1 meeting at 4 (relative), no gravity, no
+    damping, cubic spline."""
+    cfg = parse_config(
+        {
+            "dim": 2,
+            "kernel": "cubic",
+            "smoothing_length": h,
+            "dt": dt,
+            "steps": steps,
+            "output_every": steps,
+            "damping": 0.0,
+            "gravity": 0.0,
+            "viscosity": viscosity,
+            "eos": eos,
+            "body": [
+                {"n_particles": n, "center": [-1.0, 0.0], "velocity": [2.0, 0.0]},
+                {"n_particles": n, "center": [1.0, 0.0], "velocity": [-2.0, 0.0]},
+            ],
+        }
+    )
+    sim = Simulation(cfg)
+    d0 = sim.diagnostics()
+    sim.run()
+    return sim, d0, sim.diagnostics()
+
+
+def test_collision_without_viscosity_interpenetrates():
+    # the report's physics: the stars pass through each other (t = 1)
+    sim, _, _ = collision(0.005, 200, viscosity="none", eos="polytropic")
+    x0 = sim.p.pos[sim.p.body == 0, 0]
+    assert (x0 > 0.3).mean() > 0.5
+
+
+def test_collision_with_viscosity_stops_heats_and_conserves():
+    # t = 1: the discs have met at x = 0 and stopped there
+    sim, d0, d1 = collision(0.005, 200)
+    p = sim.p
+    x0 = p.pos[p.body == 0, 0]
+    x1 = p.pos[p.body == 1, 0]
+    # no interpenetration: measured 0.2% of body 0 beyond x = 0.3 (about 4 h
+    # past the contact plane), against 90% without viscosity
+    assert (x0 > 0.3).mean() < 0.01 and (x1 < -0.3).mean() < 0.01
+    # shock heating: measured thermal energy 0.51 -> 1.82 (kinetic energy 8 went in)
+    assert d1["thermal"] > 2.5 * d0["thermal"]
+    # momentum to round-off: every pair term is antisymmetric
+    scale = float(np.sum(p.mass * np.linalg.norm(p.vel, axis=1))) + 4.0
+    for c in ("px", "py", "pz", "Lz"):
+        assert abs(d1[c] - d0[c]) < 1e-13 * scale
+    # total energy: the energy equation holds pair by pair; what remains is
+    # the leapfrog's truncation error, measured 3.2e-3 (dt = 0.005)
+    assert abs(d1["total"] / d0["total"] - 1) < 6e-3
+
+
+def test_collision_energy_error_converges_with_dt():
+    # measured relative errors 3.2e-3, 3.3e-4 at dt = 0.005, 0.0025: at least
+    # second order (leapfrog with predicted v and u in the forces)
+    errs = []
+    for dt in (0.005, 0.0025):
+        _, d0, d1 = collision(dt, int(round(1.0 / dt)))
+        errs.append(abs(d1["total"] / d0["total"] - 1))
+    assert math.log2(errs[0] / errs[1]) > 1.8
+
+
+def test_adiabatic_star_without_viscosity_keeps_its_entropy():
+    # no shocks, no viscosity: the energy equation is the adiabat's, so
+    # A = (gamma - 1) u / rho^(gamma - 1) stays at k (the isentropic start)
+    # to the SPH error of the continuity equation. Measured after three
+    # breathing periods of the undamped star (N = 400): max |A/k - 1| =
+    # 0.0078, median 0.00037; a missing factor in du/dt gives O(1).
+    cfg = parse_config(
+        {
+            "dim": 2,
+            "kernel": "cubic",
+            "smoothing_length": 0.1,
+            "dt": 0.01,
+            "steps": 300,
+            "output_every": 300,
+            "damping": 0.0,
+            "eos": "adiabatic",
+            "body": [{"n_particles": 400}],
+        }
+    )
+    sim = Simulation(cfg)
+    sim.run()
+    gamma = cfg.resolved_gamma()
+    A = (gamma - 1.0) * sim.p.u / sim.p.rho ** (gamma - 1.0)
+    assert np.abs(A / cfg.k - 1).max() < 0.02
+    assert np.median(np.abs(A / cfg.k - 1)) < 0.002
