@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import make_config
-from toystar.io.output import RunWriter, read_diagnostics, snapshot_paths
+from toystar.config import parse_config
+from toystar.io.output import DIAGNOSTIC_COLUMNS, RunWriter, read_diagnostics, snapshot_paths
 from toystar.io.snapshot import read_snapshot
 from toystar.runner import restart_run, start_run
 from toystar.simulation import Simulation
@@ -119,7 +120,7 @@ def test_sigkill_leaves_only_complete_files(tmp_path, long_run_file):
     steps = [read_snapshot(s).step for s in snaps]  # every file opens completely
     assert steps == [20 * i for i in range(len(snaps))]
     rows = read_diagnostics(out)
-    assert all(len(r) == 12 for r in rows) and rows[-1]["step"] <= steps[-1]
+    assert all(len(r) == len(DIAGNOSTIC_COLUMNS) for r in rows) and rows[-1]["step"] <= steps[-1]
     sim, result = restart_run(out, progress=False)
     assert result["completed"] and sim.step_number == 400
 
@@ -148,3 +149,23 @@ def test_restart_skips_a_damaged_last_snapshot_and_refuses_when_none_is_good(tmp
         [sys.executable, "-m", "toystar.cli", "run", "--restart", str(folder)], capture_output=True, text=True
     )
     assert r.returncode == 2 and "no complete snapshot" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_courant_run_stopped_and_restarted_is_bit_identical(tmp_path):
+    # time-bounded run: the step is chosen from the stored state (v_sig, a,
+    # h), so the restarted run takes the same steps and lands on the same times
+    physics = {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0}
+    base = {"dim": 2, "dt": "courant", "t_end": 0.5, "output_interval": 0.2, "smoothing_length": 0.15}
+    cfg = parse_config({**base, **physics, "body": [{"n_particles": 150, "velocity": [0.5, 0.0]}]})
+    start_run(cfg, tmp_path / "whole", progress=False)
+    sim = Simulation(cfg)
+    sim.run(on_output=RunWriter(tmp_path / "parts", cfg), should_stop=lambda: sim.step_number == 7)
+    restart_run(tmp_path / "parts", progress=False)
+    a = read_snapshot(snapshot_paths(tmp_path / "whole")[-1])
+    b = read_snapshot(snapshot_paths(tmp_path / "parts")[-1])
+    assert_same(a, b)
+    assert a.time == 0.5
+    times = [r["time"] for r in read_diagnostics(tmp_path / "whole")]
+    assert times == [0.0, 0.2, 0.4, 0.5]
+    steps = [r["dt"] for r in read_diagnostics(tmp_path / "parts")]
+    assert all(dt > 0 for dt in steps[1:])

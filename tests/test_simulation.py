@@ -1,6 +1,7 @@
 """Whole runs: conservation, equilibrium against eq. (20), the report's runs 1 and 2."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -186,3 +187,17 @@ def test_breathing_ode_linearises_to_omega(dim, n):
     t = np.linspace(0, 3 * 2 * np.pi / w, 200)
     e = breathing_radius(t, g, n, dim, R0, v0) - 1
     np.testing.assert_allclose(e, v0 / (w * R0) * np.sin(w * t), atol=1e-3 * v0 / (w * R0))
+
+
+@pytest.mark.parametrize(
+    "over,term",
+    [({"damping": 1e9, "dt": 0.02}, "damping (2 / eps)"), ({"gravity": 1e6, "dt": 0.02}, "gravity (0.5 / sqrt(g))")],
+)
+def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
+    # explicit damping amplifies once eps dt > 2, the linear gravity once
+    # sqrt(g) dt > 2: the message names the term and its limit
+    from toystar.simulation import NumericalError
+
+    sim = Simulation(make_config(steps=20, **over))
+    with pytest.raises(NumericalError, match=re.escape(term)):
+        sim.run()

@@ -25,6 +25,9 @@ _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
+# masses and lengths: within 100 orders of magnitude of 1, so that their
+# squares and the densities they make stay finite in double precision
+Scale = Annotated[float, Field(ge=1e-100, le=1e100)]
 
 
 class Body(BaseModel):
@@ -33,8 +36,8 @@ class Body(BaseModel):
     model_config = _STRICT
 
     n_particles: Annotated[int, Field(gt=0)]  # particles in this body
-    mass: Positive = 2.0  # total mass of the body (each particle mass / n_particles)
-    radius: Positive = 0.75  # radius of the initial ball (disc, segment)
+    mass: Scale = 2.0  # total mass of the body (each particle mass / n_particles)
+    radius: Scale = 0.75  # radius of the initial ball (disc, segment)
     center: list[float] | None = None  # centre, length dim; default the origin
     velocity: list[float] | None = None  # bulk velocity, length dim; default zero
     internal_energy: NonNegative | None = None  # u of every particle (eos = "adiabatic"); default isentropic
@@ -48,12 +51,15 @@ class RunConfig(BaseModel):
     dim: Literal[1, 2, 3] = 2  # number of space dimensions
     kernel: str = "cubic"  # a name in toystar.kernels.KERNELS
     smoothing_length: Any = "report"  # a number, or "report" for eq. (16)
-    dt: Positive = 0.04  # fixed time step
-    steps: Annotated[int, Field(gt=0)] = 200  # number of time steps
-    output_every: Annotated[int, Field(gt=0)] = 10  # steps between snapshots
+    dt: Any = 0.04  # fixed time step, or "courant" for the Courant and force conditions
+    steps: Annotated[int, Field(gt=0)] = 200  # number of time steps (fixed dt)
+    output_every: Annotated[int, Field(gt=0)] = 10  # steps between snapshots (fixed dt)
+    courant: Annotated[float, Field(gt=0, le=1)] = 0.3  # Courant number of dt = "courant"
+    t_end: Positive | None = None  # end time (dt = "courant")
+    output_interval: Positive | None = None  # time between snapshots (dt = "courant")
     seed: Annotated[int, Field(ge=0)] = 42  # seed of the initial conditions
-    k: Positive = 0.1  # polytropic constant, P = k rho^(1 + 1/n)
-    n: Positive = 1.0  # polytropic index
+    k: Scale = 0.1  # polytropic constant, P = k rho^(1 + 1/n)
+    n: Annotated[float, Field(ge=0.1, le=100)] = 1.0  # polytropic index
     damping: NonNegative = 1.0  # eps of eq. (17)
     eos: Literal["polytropic", "adiabatic"] = "polytropic"  # P = k rho^gamma, or (gamma - 1) rho u with u evolved
     gamma: Annotated[float, Field(gt=1, le=10)] | None = None  # adiabatic index (eos = "adiabatic"); default 1 + 1/n
@@ -86,6 +92,15 @@ class RunConfig(BaseModel):
             raise ValueError('must be a finite number > 0 or "report"')
         return float(v)
 
+    @field_validator("dt")
+    @classmethod
+    def _dt(cls, v):
+        if v == "courant":
+            return v
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise ValueError('must be a finite number > 0 or "courant"')
+        return float(v)
+
     @field_validator("gravity")
     @classmethod
     def _gravity(cls, v):
@@ -108,8 +123,25 @@ class RunConfig(BaseModel):
             )
         if self.beta is None:
             self.beta = 2.0 * self.alpha
-        if self.output_every > self.steps:
-            raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
+        if self.dt == "courant":
+            for key in ("t_end", "output_interval"):
+                if getattr(self, key) is None:
+                    raise _KeyError(key, None, 'is required with dt = "courant" (runs are bounded in time)')
+            for key in ("steps", "output_every"):
+                if key in self.model_fields_set:
+                    raise _KeyError(key, getattr(self, key), 'is for a fixed dt; with dt = "courant" use t_end')
+            if self.output_interval > self.t_end:
+                raise _KeyError("output_interval", self.output_interval, f"must be <= t_end ({self.t_end:g})")
+            if self.smoothing_length == "report":
+                raise _KeyError(
+                    "smoothing_length", "report", 'eq. (16) needs a numeric dt; give a number with dt = "courant"'
+                )
+        else:
+            for key in ("t_end", "output_interval"):
+                if getattr(self, key) is not None:
+                    raise _KeyError(key, getattr(self, key), 'is for dt = "courant"; a fixed dt uses steps')
+            if self.output_every > self.steps:
+                raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
         for i, b in enumerate(self.body):
             for key in ("center", "velocity"):
                 value = getattr(b, key)
@@ -120,6 +152,31 @@ class RunConfig(BaseModel):
         for i, b in enumerate(self.body):
             if b.internal_energy is not None and self.eos != "adiabatic":
                 raise _KeyError(f"body[{i}].internal_energy", b.internal_energy, 'is only used with eos = "adiabatic"')
+        try:
+            g = self.resolved_gravity()
+            if not math.isfinite(g):
+                raise OverflowError
+        except (OverflowError, ZeroDivisionError, ValueError):
+            raise _KeyError(
+                "gravity",
+                self.gravity,
+                f"eq. (22) overflows for M = {self.total_mass:g}, R = {self.body[0].radius:g}, k = {self.k:g}, "
+                f"n = {self.n:g}; give g as a number or change those",
+            ) from None
+        if self.smoothing_length != "report" or isinstance(self.dt, float):
+            h = self.resolved_h()
+            for i, b in enumerate(self.body):
+                spacing = _mean_spacing(b.radius, b.n_particles, self.dim)
+                if spacing == 0.0 or not math.isfinite(spacing):
+                    raise _KeyError(f"body[{i}].radius", b.radius, "is too small or too large to place particles in")
+                if not H_SPACINGS[0] <= h / spacing <= H_SPACINGS[1]:
+                    raise _KeyError(
+                        "smoothing_length",
+                        self.smoothing_length,
+                        f"gives h = {h:.3g}, {h / spacing:.3g} mean spacings of body[{i}] ({spacing:.3g}); "
+                        f"allowed {H_SPACINGS[0]:g} to {H_SPACINGS[1]:g} spacings (SPH needs neighbours, "
+                        "and a few thousand at most)",
+                    )
         if not self.allow_overlap:
             for i, a in enumerate(self.body):
                 for j in range(i):
@@ -142,6 +199,11 @@ class RunConfig(BaseModel):
     @property
     def total_mass(self) -> float:
         return sum(b.mass for b in self.body)
+
+    @property
+    def timed(self) -> bool:
+        """True when the step is chosen each step (dt = "courant") and the run ends at t_end."""
+        return self.dt == "courant"
 
     def resolved_h(self) -> float:
         """Smoothing length: the number given, or report eq. (16), h = dt / sqrt(N / 1000)."""
@@ -172,7 +234,22 @@ class RunConfig(BaseModel):
 
     def to_dict(self) -> dict:
         """The resolved configuration (defaults filled in) as plain TOML-able data."""
-        return self.model_dump(exclude_none=True)
+        data = self.model_dump(exclude_none=True)
+        if self.timed:  # the step count is not a key of a time-bounded run
+            del data["steps"], data["output_every"]
+        return data
+
+
+#: allowed h in mean interparticle spacings of each body: below, particles
+#: have no neighbours and the density is a sum of spikes; above, every
+#: particle interacts with most of the others
+H_SPACINGS = (0.05, 1000.0)
+
+
+def _mean_spacing(radius, n, dim):
+    """(volume / n)^(1/d) of n particles in a d-ball of ``radius``."""
+    volume = {1: 2.0 * radius, 2: math.pi * radius**2, 3: 4.0 / 3.0 * math.pi * radius**3}[dim]
+    return (volume / n) ** (1.0 / dim)
 
 
 class _KeyError(ValueError):
@@ -211,6 +288,15 @@ def _format_validation(err: ValidationError, data: dict, source: str) -> str:
     if e["type"] == "missing":
         return f"{source}: required key '{key}' is missing"
     msg = e["msg"]
+    bounds = {
+        "greater_than": ("gt", "greater than"),
+        "greater_than_equal": ("ge", "greater than or equal to"),
+        "less_than": ("lt", "less than"),
+        "less_than_equal": ("le", "less than or equal to"),
+    }
+    if e["type"] in bounds and bounds[e["type"]][0] in ctx:
+        name, words = bounds[e["type"]]
+        msg = f"input should be {words} {float(ctx[name]):g}"
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
     return _format(source, key, e.get("input"), msg[0].lower() + msg[1:])

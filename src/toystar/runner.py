@@ -77,10 +77,17 @@ def catch_signals(flag):
             signal.signal(sig, h)
 
 
-def _progress_bar(total, initial, desc, enabled):
+def _progress_bar(sim, desc, enabled):
+    """A bar over steps, or over simulated time for a time-bounded run."""
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, desc=desc, unit="step", disable=None if enabled else True, leave=False)
+    disable = None if enabled else True
+    if sim.cfg.timed:
+        fmt = "{l_bar}{bar}| t = {n:.4g}/{total:.4g} [{elapsed}<{remaining}, {rate_fmt}]"
+        return tqdm(
+            total=sim.cfg.t_end, initial=sim.time, desc=desc, unit="t", disable=disable, leave=False, bar_format=fmt
+        )
+    return tqdm(total=sim.cfg.steps, initial=sim.step_number, desc=desc, unit="step", disable=disable, leave=False)
 
 
 def execute(sim, writer, desc="run", progress=True):
@@ -91,7 +98,7 @@ def execute(sim, writer, desc="run", progress=True):
     """
     flag = StopFlag()
     t0 = time.perf_counter()
-    with catch_signals(flag), _progress_bar(sim.cfg.steps, sim.step_number, desc, progress) as bar:
+    with catch_signals(flag), _progress_bar(sim, desc, progress) as bar:
         completed = sim.run(on_output=writer, progress=bar.update, should_stop=flag)
     return {"completed": completed, "wall_seconds": time.perf_counter() - t0, "signal": flag.signal}
 

@@ -113,6 +113,8 @@ class Simulation:
         self._xyz = np.empty((3, self.p.n))  # contiguous components for the loops
         self.time = float(time)
         self.step_number = int(step)
+        self.last_dt = 0.0  # the step that led to the current state
+        self._first_dt = None
         extent = max(math.dist(b.center, [0.0] * self.dim) + b.radius for b in cfg.body)
         self.runaway_radius = RUNAWAY_FACTOR * max(extent, self.h)
         if not resume:
@@ -176,27 +178,114 @@ class Simulation:
         self.scheme.accelerate(t, p, self._work, self.cfg)
         add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
 
-    def stable_dt(self, cfl=0.3):
-        """Largest stable fixed step: min(cfl h_min / c_max, 0.5 / sqrt(g)).
-
-        c is the polytrope's sound speed (eos.sound_speed) over the particles
-        with a finite positive density; 0.5 / sqrt(g) resolves the period of
-        the linear gravity's oscillation by 4 pi steps.
-        """
+    def signal_speeds(self):
+        """Signal speed of every particle: the standard scheme's v_sig of the
+        last force evaluation, or 2 c of the polytrope (eq. 2) for the report
+        scheme (non-finite densities count as 0)."""
         p = self.p
-        finite = np.isfinite(p.rho) & (p.rho > 0)
+        if p.vsig is not None:
+            return p.vsig
+        with np.errstate(invalid="ignore", over="ignore"):
+            c = eos.sound_speed(np.where(np.isfinite(p.rho) & (p.rho > 0), p.rho, 0.0), self.cfg.k, self.cfg.n)
+        return 2.0 * c
+
+    def stability_limits(self, cfl=0.3):
+        """The largest stable step of each term, by name: sound (cfl h / c,
+        with c = v_sig / 2), gravity (0.5 / sqrt(g): the oscillation of the
+        linear gravity resolved by 4 pi steps) and damping (2 / eps: the
+        explicit kick of -eps v amplifies once eps dt > 2)."""
+        p = self.p
+        limits = {}
+        vs = self.signal_speeds()
+        ok = np.isfinite(vs) & (vs > 0)
+        if ok.any():
+            limits["sound (0.3 h / c)"] = float(np.min(cfl * p.h[ok] / (0.5 * vs[ok])))
+        if self.gravity > 0:
+            limits["gravity (0.5 / sqrt(g))"] = 0.5 / math.sqrt(self.gravity)
+        if self.cfg.damping > 0:
+            limits["damping (2 / eps)"] = 2.0 / self.cfg.damping
+        return limits
+
+    def stable_dt(self, cfl=0.3):
+        """Largest stable fixed step: the smallest of :meth:`stability_limits`."""
+        return min(self.stability_limits(cfl).values(), default=math.inf)
+
+    def courant_dt(self):
+        """The step of ``dt = "courant"``: the smallest of
+
+        - C h_i / v_sig,i, the signal-velocity Courant condition (Monaghan
+          1997, sec. 4; C = ``courant``),
+        - 0.25 sqrt(h_i / |a_i|), the force condition (Monaghan 1992, eq. 2.9),
+        - 0.5 / sqrt(g) for the linear gravity and 1 / eps for the damping
+          (half their stability limits).
+        """
+        p, cfg = self.p, self.cfg
         dt = math.inf
-        if finite.any():
-            c = eos.sound_speed(p.rho[finite], self.cfg.k, self.cfg.n)
-            dt = cfl * float(p.h.min()) / max(float(c.max()), 1e-300)
+        vs = self.signal_speeds()
+        ok = vs > 0
+        if ok.any():
+            dt = min(dt, cfg.courant * float(np.min(p.h[ok] / vs[ok])))
+        a = np.sqrt(np.einsum("ij,ij->i", p.acc, p.acc))
+        ok = a > 0
+        if ok.any():
+            dt = min(dt, 0.25 * float(np.sqrt(np.min(p.h[ok] / a[ok]))))
         if self.gravity > 0:
             dt = min(dt, 0.5 / math.sqrt(self.gravity))
+        if cfg.damping > 0:
+            dt = min(dt, 1.0 / cfg.damping)
         return dt
 
-    def step(self):
-        """Advance one time step of the fixed dt."""
-        self.integrator(self.p, self.cfg.dt, self.accelerate)
-        self.time = (self.step_number + 1) * self.cfg.dt
+    #: a Courant step below this fraction of the run's first step has collapsed
+    COLLAPSE = 1e-6
+
+    def next_output_time(self):
+        """The first output time (a multiple of ``output_interval``, or
+        ``t_end``) after the current time."""
+        cfg = self.cfg
+        k = math.floor(self.time / cfg.output_interval * (1 + 1e-12)) + 1
+        return min(k * cfg.output_interval, cfg.t_end)
+
+    def _timed_step(self):
+        """dt of the next step of a time-bounded run and whether it lands on
+        an output time: the Courant step, shortened to land exactly on the
+        next output time or t_end (two equal steps where one would leave a
+        sliver)."""
+        dt = self.courant_dt()
+        if not math.isfinite(dt) or dt <= 0:
+            dt = self.cfg.output_interval
+        if self._first_dt is None:
+            self._first_dt = dt
+        if dt < self.COLLAPSE * self._first_dt:
+            self._collapsed(dt)
+        target = self.next_output_time()
+        remaining = target - self.time
+        if dt >= remaining:
+            return remaining, target
+        if 2.0 * dt > remaining:
+            return 0.5 * remaining, None
+        return dt, None
+
+    def _collapsed(self, dt):
+        p = self.p
+        ratio = p.h / np.maximum(self.signal_speeds(), 1e-300)
+        worst = np.argsort(ratio)[:5]
+        raise NumericalError(
+            f"the Courant step collapsed to {dt:.3g} (first step {self._first_dt:.3g}) at step {self.step_number} "
+            f"(t = {self.time:g}); smallest h / v_sig at ids {p.ids[worst].tolist()} "
+            f"(h = {p.h[worst[0]]:.3g}, v_sig = {self.signal_speeds()[worst[0]]:.3g}); likely cause: particles "
+            "collapsing onto each other or a shock too strong for the resolution (raise alpha or the particle count)"
+        )
+
+    def step(self, dt=None):
+        """Advance one time step: the fixed dt, or ``dt`` (a time-bounded run)."""
+        if dt is None:
+            self.integrator(self.p, self.cfg.dt, self.accelerate)
+            self.time = (self.step_number + 1) * self.cfg.dt
+            self.last_dt = self.cfg.dt
+        else:
+            self.integrator(self.p, dt, self.accelerate)
+            self.time += dt
+            self.last_dt = dt
         self.step_number += 1
         self._check()
 
@@ -215,12 +304,12 @@ class Simulation:
             which = r2 > self.runaway_radius**2
             what = f"particles beyond {self.runaway_radius:g} ({RUNAWAY_FACTOR:g} times the initial extent)"
         ids = p.ids[which][:10].tolist()
-        dt_c = self.stable_dt()
-        if self.cfg.dt > dt_c:
-            cause = (
-                f"dt = {self.cfg.dt:g} is above the stability limit {dt_c:.3g} "
-                "(0.3 h / c_max, 0.5 / sqrt(g)); use a smaller dt"
-            )
+        over = {name: lim for name, lim in self.stability_limits().items() if self.last_dt > lim}
+        if over:
+            terms = ", ".join(f"{name} = {lim:.3g}" for name, lim in over.items())
+            cause = f"dt = {self.last_dt:g} is above the stability limit of {terms}; use a smaller dt"
+            if not self.cfg.timed:
+                cause += ' or dt = "courant"'
         else:
             cause = "unknown: check the run file's k, n, masses and smoothing length"
         raise NumericalError(
@@ -229,25 +318,44 @@ class Simulation:
         )
 
     # ---- driving ------------------------------------------------------------
-    def run(self, on_output=None, progress=None, should_stop=None):
-        """Step to ``cfg.steps``, calling ``on_output(self)`` every ``output_every``.
+    def finished(self):
+        """Whether the run has reached its end (``steps``, or ``t_end``)."""
+        if self.cfg.timed:
+            return self.time >= self.cfg.t_end
+        return self.step_number >= self.cfg.steps
 
-        ``on_output`` is also called for the initial state when starting from
-        step 0. ``progress(n)`` is told of each step; ``should_stop()`` is
-        polled after each step (signal handling): when it returns true the
-        run writes an output and returns early. Returns True if the run
-        reached its last step.
+    def advance(self):
+        """One step; returns True when it ends on a regular output (every
+        ``output_every`` steps, or an output time)."""
+        if self.cfg.timed:
+            dt, landed = self._timed_step()
+            self.step(dt)
+            if landed is not None:
+                self.time = landed  # exactly on the output time
+            return landed is not None
+        self.step()
+        return self.step_number % self.cfg.output_every == 0
+
+    def run(self, on_output=None, progress=None, should_stop=None):
+        """Step to the end, calling ``on_output(self)`` at every output.
+
+        Outputs: every ``output_every`` steps (fixed dt) or at every multiple
+        of ``output_interval`` and at ``t_end`` (dt = "courant"), and at the
+        end. ``on_output`` is also called for the initial state when starting
+        from step 0. ``progress(x)`` is told of each step (x = 1 step, or the
+        step's dt for a time-bounded run); ``should_stop()`` is polled after
+        each step (signal handling): when it returns true the run writes an
+        output and returns early. Returns True if the run reached its end.
         """
-        cfg = self.cfg
         if on_output and self.step_number == 0:
             on_output(self)
-        while self.step_number < cfg.steps:
-            self.step()
+        while not self.finished():
+            regular = self.advance()
             if progress:
-                progress(1)
-            done = self.step_number == cfg.steps
+                progress(self.last_dt if self.cfg.timed else 1)
+            done = self.finished()
             stop = bool(should_stop and should_stop())
-            if on_output and (self.step_number % cfg.output_every == 0 or done or stop):
+            if on_output and (regular or done or stop):
                 on_output(self)
             if stop and not done:
                 return False
@@ -276,6 +384,7 @@ class Simulation:
         return {
             "step": self.step_number,
             "time": self.time,
+            "dt": self.last_dt,
             "kinetic": kin,
             "thermal": therm,
             "potential": pot,

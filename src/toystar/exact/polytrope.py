@@ -27,8 +27,10 @@ def ball_integral(R, n, dim):
 
 def equilibrium_gravity(M, R, k, n, dim):
     """g such that the profile of eq. (20) holds mass M within radius R (eq. 22, d-dim)."""
-    A = (M / ball_integral(R, n, dim)) ** (1.0 / n)
-    return 2.0 * k * (n + 1.0) * A
+    # in logarithms: Gamma(n + 1) and R^(2n) overflow long before g does
+    log_i = dim / 2 * math.log(math.pi) + math.lgamma(n + 1) - math.lgamma(n + 1 + dim / 2)
+    log_i += (dim + 2 * n) * math.log(R)
+    return 2.0 * k * (n + 1.0) * math.exp((math.log(M) - log_i) / n)
 
 
 def density_profile(r, g, R, k, n):

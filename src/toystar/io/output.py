@@ -11,13 +11,28 @@ always complete.
 
 import csv
 import io
+import math
 import os
 from pathlib import Path
 
 from ..config import dumps_config
 from .snapshot import write_snapshot
 
-DIAGNOSTIC_COLUMNS = ("step", "time", "kinetic", "thermal", "potential", "total", "px", "py", "pz", "Lx", "Ly", "Lz")
+DIAGNOSTIC_COLUMNS = (
+    "step",
+    "time",
+    "dt",
+    "kinetic",
+    "thermal",
+    "potential",
+    "total",
+    "px",
+    "py",
+    "pz",
+    "Lx",
+    "Ly",
+    "Lz",
+)
 
 
 def atomic_write_text(path, text):
@@ -58,12 +73,24 @@ class RunWriter:
         (self.folder / "snapshots").mkdir(parents=True, exist_ok=True)
         atomic_write_text(self.folder / "run.toml", self.toml)
 
+    def snapshot_index(self, sim):
+        """Number of the snapshot of ``sim``'s state: the count of regular
+        outputs so far (every ``output_every`` steps, or every
+        ``output_interval`` of time), plus one for a final or interrupted
+        output between two regular ones."""
+        if self.cfg.timed:
+            k = sim.time / self.cfg.output_interval
+            nearest = round(k)
+            return int(nearest) if abs(k - nearest) <= 1e-9 * max(1.0, k) else int(math.floor(k)) + 1
+        index = sim.step_number // self.cfg.output_every
+        if sim.step_number % self.cfg.output_every:
+            index += 1
+        return index
+
     def __call__(self, sim):
         k = sim.kernel
         support = k.support if k.support is not None else min(sim.cutoff, 3.0)
-        index = sim.step_number // self.cfg.output_every
-        if sim.step_number % self.cfg.output_every:
-            index += 1  # a final or interrupted output between two regular ones
+        index = self.snapshot_index(sim)
         path = self.folder / "snapshots" / f"snap_{index:04d}.h5"
         write_snapshot(
             path,
@@ -84,7 +111,7 @@ class RunWriter:
         w = csv.DictWriter(buf, fieldnames=DIAGNOSTIC_COLUMNS)
         w.writeheader()
         for r in self.rows:
-            w.writerow({c: (repr(float(r[c])) if c not in ("step",) else int(r[c])) for c in DIAGNOSTIC_COLUMNS})
+            w.writerow({c: (repr(float(r.get(c, 0.0))) if c != "step" else int(r[c])) for c in DIAGNOSTIC_COLUMNS})
         atomic_write_text(self.folder / "diagnostics.csv", buf.getvalue())
 
 

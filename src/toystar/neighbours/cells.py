@@ -82,8 +82,11 @@ def grid(pos, dim, cell_size, max_cells):
     k = axes(dim)
     for a in range(3 - dim, 3):
         lo_a, hi_a = _min_max(pos, k[a])
-        lo[a] = lo_a
-        ext[a] = hi_a - lo_a
+        if math.isfinite(lo_a) and math.isfinite(hi_a):
+            lo[a] = lo_a
+            ext[a] = hi_a - lo_a
+        # else: non-finite positions (a blow-up the driver reports after the
+        # step): one cell on this axis, so the sort still ends
     cs = cell_size
     if not math.isfinite(cs):
         return lo, nc, cs
