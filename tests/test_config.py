@@ -68,6 +68,8 @@ CATALOGUE = [
         ),
         ["'smoothing_length'", "'report'", "numeric dt"],
     ),
+    (_with("eta = 1.3"), ["'eta'", "1.3", '"adaptive"']),
+    (_with('smoothing_length = "adaptive"\neta = 0.1'), ["'eta'", "0.1", "greater than or equal to 0.5"]),
     (_with("courant = 0"), ["'courant'", "0", "greater than 0"]),
     (_with("courant = 2.0"), ["'courant'", "2.0", "less than or equal to 1"]),
     (_with("t_end = -1.0", replace={"dt = 0.04": 'dt = "courant"'}), ["'t_end'", "-1.0", "greater than 0"]),

@@ -37,8 +37,12 @@ def assert_same(a, b):
 
 @pytest.mark.parametrize(
     "physics",
-    [{}, {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0}],
-    ids=["report", "standard"],
+    [
+        {},
+        {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0},
+        {"smoothing_length": "adaptive", "viscosity": "monaghan"},
+    ],
+    ids=["report", "standard", "adaptive"],
 )
 def test_stop_and_restart_is_bit_identical(tmp_path, physics):
     over = {"damping": 0.7, **physics}

@@ -50,7 +50,10 @@ class RunConfig(BaseModel):
 
     dim: Literal[1, 2, 3] = 2  # number of space dimensions
     kernel: str = "cubic"  # a name in toystar.kernels.KERNELS
-    smoothing_length: Any = "report"  # a number, or "report" for eq. (16)
+    smoothing_length: Any = "report"  # a number, "report" for eq. (16), or "adaptive": h = eta (m / rho)^(1/d)
+    eta: Annotated[float, Field(ge=0.5, le=5)] | None = (
+        None  # h / (m / rho)^(1/d) with "adaptive"; default the kernel's
+    )
     dt: Any = 0.04  # fixed time step, or "courant" for the Courant and force conditions
     steps: Annotated[int, Field(gt=0)] = 200  # number of time steps (fixed dt)
     output_every: Annotated[int, Field(gt=0)] = 10  # steps between snapshots (fixed dt)
@@ -86,10 +89,10 @@ class RunConfig(BaseModel):
     @field_validator("smoothing_length")
     @classmethod
     def _smoothing_length(cls, v):
-        if v == "report":
+        if v in ("report", "adaptive"):
             return v
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise ValueError('must be a finite number > 0 or "report"')
+            raise ValueError('must be a finite number > 0, "report" or "adaptive"')
         return float(v)
 
     @field_validator("dt")
@@ -163,10 +166,15 @@ class RunConfig(BaseModel):
                 f"eq. (22) overflows for M = {self.total_mass:g}, R = {self.body[0].radius:g}, k = {self.k:g}, "
                 f"n = {self.n:g}; give g as a number or change those",
             ) from None
-        if self.smoothing_length != "report" or isinstance(self.dt, float):
+        if self.smoothing_length != "adaptive":
+            if self.eta is not None:
+                raise _KeyError("eta", self.eta, 'is only used with smoothing_length = "adaptive"')
+        elif self.eta is None:
+            self.eta = KERNELS[self.kernel].eta
+        if self.smoothing_length not in ("report", "adaptive") or isinstance(self.dt, float):
             h = self.resolved_h()
             for i, b in enumerate(self.body):
-                spacing = _mean_spacing(b.radius, b.n_particles, self.dim)
+                spacing = mean_spacing(b.radius, b.n_particles, self.dim)
                 if spacing == 0.0 or not math.isfinite(spacing):
                     raise _KeyError(f"body[{i}].radius", b.radius, "is too small or too large to place particles in")
                 if not H_SPACINGS[0] <= h / spacing <= H_SPACINGS[1]:
@@ -205,8 +213,19 @@ class RunConfig(BaseModel):
         """True when the step is chosen each step (dt = "courant") and the run ends at t_end."""
         return self.dt == "courant"
 
+    @property
+    def adaptive_h(self) -> bool:
+        """True when every particle's h follows its density (smoothing_length = "adaptive")."""
+        return self.smoothing_length == "adaptive"
+
     def resolved_h(self) -> float:
-        """Smoothing length: the number given, or report eq. (16), h = dt / sqrt(N / 1000)."""
+        """Smoothing length: the number given, or report eq. (16), h = dt / sqrt(N / 1000).
+
+        With "adaptive", the starting h of the densest body:
+        eta (m / rho_mean)^(1/d), refined per particle by every force evaluation.
+        """
+        if self.adaptive_h:
+            return min(self.eta * mean_spacing(b.radius, b.n_particles, self.dim) for b in self.body)
         if self.smoothing_length == "report":
             return self.dt / math.sqrt(self.n_particles / 1000.0)
         return float(self.smoothing_length)
@@ -215,8 +234,8 @@ class RunConfig(BaseModel):
     def scheme(self) -> str:
         """The SPH scheme of :data:`toystar.sph.schemes.SCHEMES` that runs this
         configuration: "report" for the report's physics (polytrope, no
-        viscosity), "standard" otherwise."""
-        if self.eos == "polytropic" and self.viscosity == "none":
+        viscosity, fixed h), "standard" otherwise."""
+        if self.eos == "polytropic" and self.viscosity == "none" and not self.adaptive_h:
             return "report"
         return "standard"
 
@@ -246,7 +265,7 @@ class RunConfig(BaseModel):
 H_SPACINGS = (0.05, 1000.0)
 
 
-def _mean_spacing(radius, n, dim):
+def mean_spacing(radius, n, dim):
     """(volume / n)^(1/d) of n particles in a d-ball of ``radius``."""
     volume = {1: 2.0 * radius, 2: math.pi * radius**2, 3: 4.0 / 3.0 * math.pi * radius**3}[dim]
     return (volume / n) ** (1.0 / dim)

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import eos
 from ._numba import pjit, prange, set_threads
+from .config import mean_spacing
 from .forces import add_external, external_potential
 from .initial_conditions import make_bodies
 from .integrators import INTEGRATORS
@@ -81,10 +82,21 @@ class Simulation:
             self.cutoff = self.kernel.support
         self.compact = self.kernel.support is not None and self.cutoff == self.kernel.support
         self.p = particles if particles is not None else make_bodies(cfg.body, cfg.dim, cfg.seed, self.h)
+        if cfg.adaptive_h and particles is None:
+            # start from each body's mean density: h = eta (V / N)^(1/d)
+            start_h = [cfg.eta * mean_spacing(b.radius, b.n_particles, cfg.dim) for b in cfg.body]
+            self.p.h[:] = np.asarray(start_h)[self.p.body]
         # h is fixed per particle for the whole run (set by the initial
         # conditions or the snapshot), so what depends on it is computed once
-        self.uniform_h = bool(self.p.h.min() == self.p.h.max())
+        self.uniform_h = bool(self.p.h.min() == self.p.h.max()) and not cfg.adaptive_h
         self._hmax = float(self.p.h.max())
+        #: cap of an adaptive h: 10 times the largest starting h (cells follow
+        #: the largest h, so one runaway particle must not make them huge)
+        self.h_max = 10.0 * (
+            max(cfg.eta * mean_spacing(b.radius, b.n_particles, cfg.dim) for b in cfg.body)
+            if cfg.adaptive_h
+            else self._hmax
+        )
         self.reach = self.REACH[self.compact]
         self._cell_size = (
             math.inf if cfg.neighbours == "all_pairs" else self.cutoff * float(self.p.h.max()) / self.reach
@@ -133,7 +145,9 @@ class Simulation:
         p.vsig = np.zeros(n) if p.vsig is None else p.vsig
         if p.alpha is None:
             p.alpha = np.full(n, cfg.alpha if cfg.viscosity != "none" else 0.0)
-        if self.evolves_u and p.u is None:
+        if not self.evolves_u:
+            p.u = None  # a snapshot's InternalEnergies of a polytrope are derived, not state
+        elif p.u is None:
             given = np.array([b.internal_energy if b.internal_energy is not None else 0.0 for b in cfg.body])
             p.u = given[p.body].astype(np.float64)
         self._isentropic = np.array([b.internal_energy is None for b in cfg.body]) if fresh else np.zeros(1, bool)
@@ -169,14 +183,62 @@ class Simulation:
             p.vpred = np.add(p.vel, lag * p.acc, out=p.vpred)
             if self.evolves_u:
                 p.upred = np.add(p.u, lag * p.du, out=p.upred)
-        perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, self.cell_size(p), max(4 * p.n, 64))
+        if self.cfg.adaptive_h:
+            t = self._solve_h(p)
+            self.scheme.forces(t, p, self._work, self.cfg, adaptive=True)
+        else:
+            t = self._traversal(p, self.cell_size(p))
+            self.scheme.accelerate(t, p, self._work, self.cfg)
+        add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
+
+    def _traversal(self, p, cell, brackets=()):
+        """Sort the particles (and the arrays in ``brackets``, in place) into
+        cells of side ``cell`` and return the :class:`~toystar.sph.build.Traversal`."""
+        perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, cell, max(4 * p.n, 64))
         p.reorder(perm, self._xyz)
+        for arr in brackets:
+            arr[:] = arr[perm]
         x, y, z = self._xyz
-        t = Traversal(
+        return Traversal(
             self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once, self._axyz
         )
-        self.scheme.accelerate(t, p, self._work, self.cfg)
-        add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
+
+    #: relative change of h below which the h-rho iteration has converged
+    #: (Phantom's tolh) and the most sweeps it may take
+    H_TOLERANCE = 1e-4
+    H_ITERATIONS = 50
+
+    def _solve_h(self, p):
+        """h_i = eta (m_i / rho_i)^(1/d) with the density, by Newton-Raphson
+        sweeps of the density loop (:func:`toystar.sph.schemes.standard.newton_h`);
+        cells follow the largest h. Returns the traversal of the converged h."""
+        n = p.n
+        lo, hi, h_new = np.zeros(n), np.full(n, math.inf), np.empty(n)
+        cell = 0.0
+        for _ in range(self.H_ITERATIONS):
+            need = self.cutoff * float(p.h.max()) / self.reach
+            if need > cell:
+                cell = need
+                t = self._traversal(p, cell, (lo, hi))
+            else:
+                t = Traversal(
+                    self.loops, t.x, t.y, t.z, p.mass, p.h, (t.start, t.lo, t.nc, t.cs), self.reach, self.cutoff,
+                    self.pair_once, self._axyz,
+                )  # fmt: skip
+            self.scheme.density(t, p, self._work, self.cfg)
+            unconverged = self.loops.scheme.newton_h(
+                p.h, p.mass, p.rho, self._work["drho_dh"], self.cfg.eta, self.H_TOLERANCE, self.h_max, lo, hi, h_new
+            )
+            if unconverged == 0:
+                return t
+            p.h[:] = h_new
+        bad = np.abs(h_new - p.h) > self.H_TOLERANCE * p.h
+        ids = p.ids[bad][:10].tolist()
+        raise NumericalError(
+            f"the smoothing length did not converge in {self.H_ITERATIONS} sweeps at step {self.step_number} "
+            f"(t = {self.time:g}) for {int(bad.sum())} particles (ids {ids}; h = {p.h[bad][:3].tolist()}); "
+            "likely cause: particles on top of each other or a density far from smooth"
+        )
 
     def signal_speeds(self):
         """Signal speed of every particle: the standard scheme's v_sig of the

@@ -26,12 +26,14 @@ class Kernel:
     support : support radius in units of h (``None``: infinite support).
     module : module with compiled ``sigma``, ``f``, ``df`` and numpy ``w_numpy``, ``dwdr_numpy``.
     swift_gamma : support radius / SWIFT's h per dimension (for snapshots).
+    eta : default h / (m / rho)^(1/d) of ``smoothing_length = "adaptive"``.
     """
 
     name: str
     support: float | None
     module: ModuleType
     swift_gamma: tuple
+    eta: float = 1.2
 
     def w_numpy(self, r, h, dim):
         return self.module.w_numpy(r, h, dim)
@@ -40,6 +42,12 @@ class Kernel:
         return self.module.dwdr_numpy(r, h, dim)
 
 
+# Default eta (adaptive h): 1.2 for the cubic spline and the Gaussian (about
+# 18 neighbours in 2D, 58 in 3D; Price 2012, sec. 3.2), 1.0 for the quintic
+# (support 3h: 28 and 113), and for the Wendland kernels growing with their
+# order, as Dehnen & Aly (2012, sec. 5) find they need more neighbours to
+# resolve what they can: 1.3, 1.45, 1.6.
+#
 # SWIFT's h is the support radius H divided by gamma_K = H / (2 sigma_K),
 # sigma_K^2 = <r^2> / d the kernel's second moment (Dehnen & Aly 2012, table
 # 1; recomputed by quadrature in tests/test_kernels.py), by dimension 1, 2, 3.
@@ -49,10 +57,10 @@ _CUBIC_GAMMA = (1.732051, 1.778002, 1.825742)
 KERNELS = {
     "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA),
     "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA),
-    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775)),
-    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492)),
-    "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940)),
-    "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490)),
+    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0),
+    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.3),
+    "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45),
+    "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490), 1.6),
 }
 
 

@@ -1,0 +1,81 @@
+"""Adaptive smoothing length: h_i = eta (m_i / rho_i)^(1/d) solved with the
+density, d rho / d h, and the grad-h terms that keep energy conserved."""
+
+import math
+
+import numpy as np
+import pytest
+
+from toystar.analysis import l1_density_error
+from toystar.config import parse_config
+from toystar.kernels import KERNELS
+from toystar.simulation import Simulation
+from toystar.sph import oracle
+
+
+def _star(dim, n, kernel="cubic", **over):
+    data = {
+        "dim": dim,
+        "kernel": kernel,
+        "smoothing_length": "adaptive",
+        "dt": 0.01,
+        "steps": 10,
+        "output_every": 10,
+        "body": [{"n_particles": n}],
+    }
+    data.update(over)
+    return parse_config(data)
+
+
+@pytest.mark.parametrize("dim,n", [(1, 100), (2, 400), (3, 1000)])
+def test_h_and_density_satisfy_h_eta_relation(dim, n):
+    # the Newton-Raphson sweeps stop when no h moves by more than 1e-4 h;
+    # the relation then holds to about d * 1e-4 (measured 1.8e-4 in 2D)
+    sim = Simulation(_star(dim, n))
+    p = sim.p
+    target = sim.cfg.eta * (p.mass / p.rho) ** (1.0 / dim)
+    assert np.abs(p.h / target - 1).max() < 1e-3
+    # and rho is the SPH sum at those h (all-pairs oracle)
+    rho_o = oracle.density(p.pos, p.mass, p.h, KERNELS["cubic"], dim, 2.0)
+    np.testing.assert_allclose(p.rho, rho_o, rtol=1e-12)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_drho_dh_equals_finite_differences(dim):
+    # central differences of the oracle density in each particle's own h,
+    # step 1e-5 h: truncation ~1e-10, round-off ~1e-11 of rho / h
+    sim = Simulation(_star(dim, 300))
+    p = sim.p
+    eps = 1e-5
+    kern = KERNELS["cubic"]
+    up = oracle.density(p.pos, p.mass, p.h * (1 + eps), kern, dim, 2.0)
+    down = oracle.density(p.pos, p.mass, p.h * (1 - eps), kern, dim, 2.0)
+    fd = (up - down) / (2 * eps * p.h)
+    scale = np.abs(p.rho / p.h).max()
+    np.testing.assert_allclose(sim._work["drho_dh"], fd, rtol=0, atol=1e-7 * scale)
+
+
+def test_grad_h_terms_make_the_energy_error_second_order():
+    # undamped star in its linear gravity, polytrope, adaptive h. With the
+    # grad-h factor Omega the energy error falls as dt^2 (measured 9.9e-4,
+    # 2.3e-4 at dt = 0.01, 0.005 over t = 2); without it the error stays at
+    # 4e-2 whatever dt (the forces are then not the gradient of the energy)
+    errs = []
+    for dt in (0.01, 0.005):
+        steps = int(round(2.0 / dt))
+        sim = Simulation(_star(2, 300, dt=dt, steps=steps, output_every=steps, damping=0.0))
+        e0 = sim.diagnostics()["total"]
+        sim.run()
+        errs.append(abs(sim.diagnostics()["total"] / e0 - 1))
+    assert errs[0] < 2e-3
+    assert math.log2(errs[0] / errs[1]) > 1.7
+
+
+def test_adaptive_star_relaxes_to_the_exact_profile():
+    # measured L1 = 0.0089 at N = 400 (eta = 1.2); 0.015 as for the newer kernels
+    cfg = _star(2, 400, steps=800, output_every=800)
+    sim = Simulation(cfg)
+    sim.run()
+    p = sim.p
+    assert l1_density_error(p.pos, p.mass, p.rho, sim.gravity, 0.75, cfg.k, cfg.n) < 0.015
+    assert p.h.max() > 1.5 * p.h.min()  # h did adapt: larger at the thin edge
