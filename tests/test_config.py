@@ -174,3 +174,51 @@ def test_cli_exits_2_and_creates_no_output_folder(tmp_path, index):
     assert r.returncode == 2
     assert expected[0] in r.stderr and "Traceback" not in r.stderr
     assert not out.exists()
+
+
+BOX = """
+dim = 2
+dt = 0.01
+steps = 10
+output_every = 5
+gravity = 0.0
+[[body]]
+n_particles = 200
+shape = "box"
+lower = [-1.0, 0.0]
+upper = [0.0, 0.5]
+lattice = "cubic"
+"""
+
+
+@pytest.mark.parametrize(
+    "change,expected",
+    [
+        ({'shape = "box"': 'shape = "cone"'}, ["'body[0].shape'", "'cone'", "ball", "box"]),
+        ({"lower = [-1.0, 0.0]\n": ""}, ["'body[0].lower'", "required", '"box"']),
+        ({"upper = [0.0, 0.5]": "upper = [-2.0, 0.5]"}, ["'body[0].upper'", "must exceed lower"]),
+        ({"upper = [0.0, 0.5]": "upper = [0.0]"}, ["'body[0].upper'", "dim = 2"]),
+        ({"n_particles = 200": "n_particles = 201"}, ["'body[0].n_particles'", "201", "cubic lattice", "200"]),
+        ({'lattice = "cubic"': 'lattice = "fcc"'}, ["'body[0].lattice'", "'fcc'", "random", "cubic"]),
+        ({'shape = "box"\n': ""}, ["'body[0].lower'", '"box"']),
+    ],
+)
+def test_box_bodies_are_validated(change, expected):
+    text = BOX
+    for old, new in change.items():
+        assert old in text
+        text = text.replace(old, new)
+    with pytest.raises(ConfigError) as info:
+        loads_config(text, "box.toml")
+    for part in expected:
+        assert part in str(info.value)
+
+
+def test_touching_boxes_do_not_overlap_but_overlapping_ones_do():
+    second = '[[body]]\nn_particles = 200\nshape = "box"\nlower = [0.0, 0.0]\nupper = [1.0, 0.5]\nlattice = "cubic"\n'
+    cfg = loads_config(BOX + second, "box.toml")
+    assert [b.shape for b in cfg.body] == ["box", "box"]
+    with pytest.raises(ConfigError, match="overlaps body"):
+        loads_config(
+            BOX + second.replace("lower = [0.0, 0.0]", "lower = [-0.1, 0.0]").replace("cubic", "random"), "box.toml"
+        )

@@ -31,11 +31,15 @@ Scale = Annotated[float, Field(ge=1e-100, le=1e100)]
 
 
 class Body(BaseModel):
-    """One star: ``n_particles`` uniform random points in a ball."""
+    """One body: ``n_particles`` points in a ball (a star) or a box, random or on a lattice."""
 
     model_config = _STRICT
 
     n_particles: Annotated[int, Field(gt=0)]  # particles in this body
+    shape: Literal["ball", "box"] = "ball"  # a ball of radius around center, or the box lower..upper
+    lower: list[float] | None = None  # lower corner of a box, dim numbers
+    upper: list[float] | None = None  # upper corner of a box, dim numbers
+    lattice: Literal["random", "cubic"] = "random"  # uniform random points, or a cubic lattice filling the shape
     mass: Scale = 2.0  # total mass of the body (each particle mass / n_particles)
     radius: Scale = 0.75  # radius of the initial ball (disc, segment)
     center: list[float] | None = None  # centre, length dim; default the origin
@@ -146,6 +150,30 @@ class RunConfig(BaseModel):
             if self.output_every > self.steps:
                 raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
         for i, b in enumerate(self.body):
+            if b.shape == "box":
+                for key in ("lower", "upper"):
+                    value = getattr(b, key)
+                    if value is None:
+                        raise _KeyError(f"body[{i}].{key}", None, 'is required with shape = "box"')
+                    if len(value) != self.dim:
+                        raise _KeyError(f"body[{i}].{key}", value, f"must have dim = {self.dim} components")
+                if not all(lo < hi for lo, hi in zip(b.lower, b.upper, strict=True)):
+                    raise _KeyError(f"body[{i}].upper", b.upper, f"must exceed lower = {b.lower} in every component")
+                if b.lattice == "cubic":
+                    counts = box_lattice_counts(b.lower, b.upper, b.n_particles)
+                    if math.prod(counts) != b.n_particles:
+                        raise _KeyError(
+                            f"body[{i}].n_particles",
+                            b.n_particles,
+                            f"does not fill a cubic lattice of this box; {math.prod(counts)} would "
+                            f"({' x '.join(map(str, counts))})",
+                        )
+                if b.center is None:
+                    b.center = [0.5 * (lo + hi) for lo, hi in zip(b.lower, b.upper, strict=True)]
+            else:
+                for key in ("lower", "upper"):
+                    if getattr(b, key) is not None:
+                        raise _KeyError(f"body[{i}].{key}", getattr(b, key), 'is only used with shape = "box"')
             for key in ("center", "velocity"):
                 value = getattr(b, key)
                 if value is None:
@@ -174,7 +202,7 @@ class RunConfig(BaseModel):
         if self.smoothing_length not in ("report", "adaptive") or isinstance(self.dt, float):
             h = self.resolved_h()
             for i, b in enumerate(self.body):
-                spacing = mean_spacing(b.radius, b.n_particles, self.dim)
+                spacing = (body_volume(b, self.dim) / b.n_particles) ** (1.0 / self.dim)
                 if spacing == 0.0 or not math.isfinite(spacing):
                     raise _KeyError(f"body[{i}].radius", b.radius, "is too small or too large to place particles in")
                 if not H_SPACINGS[0] <= h / spacing <= H_SPACINGS[1]:
@@ -189,14 +217,20 @@ class RunConfig(BaseModel):
             for i, a in enumerate(self.body):
                 for j in range(i):
                     b = self.body[j]
-                    d = math.dist(a.center, b.center)
-                    if d < a.radius + b.radius:
+                    if a.shape == "ball" and b.shape == "ball":
+                        d = math.dist(a.center, b.center)
+                        if d < a.radius + b.radius:
+                            raise _KeyError(
+                                f"body[{i}].center",
+                                a.center,
+                                f"overlaps body[{j}] (distance {d:g} < radii sum {a.radius + b.radius:g}); "
+                                "move it or set allow_overlap = true",
+                            )
+                    elif _boxes_overlap(_extent(a), _extent(b)):  # touching boxes do not overlap
                         raise _KeyError(
-                            f"body[{i}].center",
-                            a.center,
-                            f"overlaps body[{j}] (distance {d:g} < radii sum {a.radius + b.radius:g}); "
-                            "move it or set allow_overlap = true",
-                        )
+                            f"body[{i}]", f"{a.shape} {_extent(a)}",
+                            f"overlaps body[{j}] ({b.shape} {_extent(b)}); move it or set allow_overlap = true",
+                        )  # fmt: skip
         return self
 
     # ---- derived quantities -------------------------------------------------
@@ -213,6 +247,10 @@ class RunConfig(BaseModel):
         """True when the step is chosen each step (dt = "courant") and the run ends at t_end."""
         return self.dt == "courant"
 
+    def body_spacing(self, b) -> float:
+        """Mean interparticle spacing (V / N)^(1/d) of body ``b``."""
+        return (body_volume(b, self.dim) / b.n_particles) ** (1.0 / self.dim)
+
     @property
     def adaptive_h(self) -> bool:
         """True when every particle's h follows its density (smoothing_length = "adaptive")."""
@@ -225,7 +263,7 @@ class RunConfig(BaseModel):
         eta (m / rho_mean)^(1/d), refined per particle by every force evaluation.
         """
         if self.adaptive_h:
-            return min(self.eta * mean_spacing(b.radius, b.n_particles, self.dim) for b in self.body)
+            return min(self.eta * self.body_spacing(b) for b in self.body)
         if self.smoothing_length == "report":
             return self.dt / math.sqrt(self.n_particles / 1000.0)
         return float(self.smoothing_length)
@@ -265,10 +303,31 @@ class RunConfig(BaseModel):
 H_SPACINGS = (0.05, 1000.0)
 
 
-def mean_spacing(radius, n, dim):
-    """(volume / n)^(1/d) of n particles in a d-ball of ``radius``."""
-    volume = {1: 2.0 * radius, 2: math.pi * radius**2, 3: 4.0 / 3.0 * math.pi * radius**3}[dim]
-    return (volume / n) ** (1.0 / dim)
+def box_lattice_counts(lower, upper, n):
+    """Points per axis of a cubic lattice of about n points filling the box:
+    round(L_a / s) with s = (V / n)^(1/d)."""
+    lengths = [hi - lo for lo, hi in zip(lower, upper, strict=True)]
+    s = (math.prod(lengths) / n) ** (1.0 / len(lengths))
+    return [max(1, round(length / s)) for length in lengths]
+
+
+def _extent(b):
+    """Bounding box (lower, upper) of a body."""
+    if b.shape == "box":
+        return (list(b.lower), list(b.upper))
+    return ([c - b.radius for c in b.center], [c + b.radius for c in b.center])
+
+
+def _boxes_overlap(a, b):
+    """Whether two bounding boxes share a volume (touching faces do not)."""
+    return all(lo_a < hi_b and lo_b < hi_a for lo_a, hi_a, lo_b, hi_b in zip(a[0], a[1], b[0], b[1], strict=True))
+
+
+def body_volume(b, dim):
+    """Volume (area, length) of a body's shape."""
+    if b.shape == "box":
+        return math.prod(hi - lo for lo, hi in zip(b.lower, b.upper, strict=True))
+    return {1: 2.0 * b.radius, 2: math.pi * b.radius**2, 3: 4.0 / 3.0 * math.pi * b.radius**3}[dim]
 
 
 class _KeyError(ValueError):

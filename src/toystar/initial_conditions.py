@@ -1,4 +1,4 @@
-"""Initial conditions: uniform random segments, discs and balls; rng passed in."""
+"""Initial conditions: balls (segments, discs) and boxes, random or on a cubic lattice; rng passed in."""
 
 import numpy as np
 
@@ -22,13 +22,63 @@ def uniform_ball(rng, n, radius, dim):
     return out
 
 
+def cubic_lattice(lower, upper, counts):
+    """The points of a cubic lattice with ``counts`` cells per axis filling
+    the box [lower, upper]: cell centres, so two boxes that touch continue
+    one lattice across the face; (prod(counts), 3)."""
+    dim = len(counts)
+    axes = [lo + (np.arange(c) + 0.5) * (hi - lo) / c for lo, hi, c in zip(lower, upper, counts, strict=True)]
+    grid = np.meshgrid(*axes, indexing="ij")
+    out = np.zeros((int(np.prod(counts)), 3))
+    for a in range(dim):
+        out[:, a] = grid[a].ravel()
+    return out
+
+
+def ball_lattice(n, radius, dim):
+    """About ``n`` points of a cubic lattice inside the ``dim``-ball: the
+    lattice of spacing (V / n)^(1/d) around the origin, the ``n`` points
+    nearest the centre (ties broken by position, so the set is fixed)."""
+    volume = {1: 2.0 * radius, 2: np.pi * radius**2, 3: 4.0 / 3.0 * np.pi * radius**3}[dim]
+    s = (volume / n) ** (1.0 / dim)
+    m = int(np.ceil(radius / s)) + 2
+    axis = (np.arange(-m, m + 1) + (0.5 if dim == 1 and n % 2 == 0 else 0.0)) * s
+    grid = np.meshgrid(*([axis] * dim), indexing="ij")
+    pts = np.zeros((grid[0].size, 3))
+    for a in range(dim):
+        pts[:, a] = grid[a].ravel()
+    r2 = np.einsum("ij,ij->i", pts, pts)
+    order = np.lexsort((pts[:, 2], pts[:, 1], pts[:, 0], np.round(r2 / s**2, 9)))
+    return pts[order[:n]]
+
+
+def body_points(rng, b, dim):
+    """The starting positions of one body, (n_particles, 3)."""
+    if b.shape == "box":
+        if b.lattice == "cubic":
+            from .config import box_lattice_counts
+
+            return cubic_lattice(b.lower, b.upper, box_lattice_counts(b.lower, b.upper, b.n_particles))
+        out = np.zeros((b.n_particles, 3))
+        out[:, :dim] = rng.uniform(np.asarray(b.lower), np.asarray(b.upper), (b.n_particles, dim))
+        return out
+    p = (
+        ball_lattice(b.n_particles, b.radius, dim)
+        if b.lattice == "cubic"
+        else uniform_ball(rng, b.n_particles, b.radius, dim)
+    )
+    p[:, :dim] += np.asarray(b.center, dtype=float)
+    return p
+
+
 def make_bodies(bodies, dim, seed, h):
     """Build the particles of all bodies.
 
     Parameters
     ----------
-    bodies : sequence of objects with ``n_particles``, ``mass``, ``radius``,
-        ``center`` and ``velocity`` (length ``dim``).
+    bodies : :class:`toystar.config.Body` objects (``n_particles``, ``mass``,
+        ``shape``, ``radius`` and ``center`` or ``lower`` and ``upper``,
+        ``lattice``, ``velocity``).
     dim : 1, 2 or 3.
     seed : seed of the ``numpy.random.default_rng`` that draws every body,
         in order.
@@ -40,8 +90,7 @@ def make_bodies(bodies, dim, seed, h):
     rng = np.random.default_rng(seed)
     pos, vel, mass, tag = [], [], [], []
     for b_index, b in enumerate(bodies):
-        p = uniform_ball(rng, b.n_particles, b.radius, dim)
-        p[:, :dim] += np.asarray(b.center, dtype=float)
+        p = body_points(rng, b, dim)
         v = np.zeros((b.n_particles, 3))
         v[:, :dim] = np.asarray(b.velocity, dtype=float)
         pos.append(p)

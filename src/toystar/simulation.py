@@ -15,7 +15,6 @@ import numpy as np
 
 from . import eos
 from ._numba import pjit, prange, set_threads
-from .config import mean_spacing
 from .forces import add_external, external_potential
 from .initial_conditions import make_bodies
 from .integrators import INTEGRATORS
@@ -84,7 +83,7 @@ class Simulation:
         self.p = particles if particles is not None else make_bodies(cfg.body, cfg.dim, cfg.seed, self.h)
         if cfg.adaptive_h and particles is None:
             # start from each body's mean density: h = eta (V / N)^(1/d)
-            start_h = [cfg.eta * mean_spacing(b.radius, b.n_particles, cfg.dim) for b in cfg.body]
+            start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
             self.p.h[:] = np.asarray(start_h)[self.p.body]
         # h is fixed per particle for the whole run (set by the initial
         # conditions or the snapshot), so what depends on it is computed once
@@ -92,11 +91,7 @@ class Simulation:
         self._hmax = float(self.p.h.max())
         #: cap of an adaptive h: 10 times the largest starting h (cells follow
         #: the largest h, so one runaway particle must not make them huge)
-        self.h_max = 10.0 * (
-            max(cfg.eta * mean_spacing(b.radius, b.n_particles, cfg.dim) for b in cfg.body)
-            if cfg.adaptive_h
-            else self._hmax
-        )
+        self.h_max = 10.0 * (max(cfg.eta * cfg.body_spacing(b) for b in cfg.body) if cfg.adaptive_h else self._hmax)
         self.reach = self.REACH[self.compact]
         self._cell_size = (
             math.inf if cfg.neighbours == "all_pairs" else self.cutoff * float(self.p.h.max()) / self.reach
@@ -127,7 +122,12 @@ class Simulation:
         self.step_number = int(step)
         self.last_dt = 0.0  # the step that led to the current state
         self._first_dt = None
-        extent = max(math.dist(b.center, [0.0] * self.dim) + b.radius for b in cfg.body)
+        extent = max(
+            max(abs(x) for x in b.lower + b.upper)
+            if b.shape == "box"
+            else math.dist(b.center, [0.0] * self.dim) + b.radius
+            for b in cfg.body
+        )
         self.runaway_radius = RUNAWAY_FACTOR * max(extent, self.h)
         if not resume:
             self.accelerate(self.p)

@@ -180,3 +180,72 @@ def run_validation(quick=False, echo=print):
     p = order(dts, drifts)
     report("leapfrog energy error", 1.6 < p < 2.6, dt=list(dts), drift=[f"{d:.2e}" for d in drifts], order=round(p, 2))
     return all(r["passed"] for r in results), results
+
+
+#: Sod (1978): left and right states (rho, u, P), gamma = 1.4, t = 0.2
+SOD_LEFT, SOD_RIGHT, SOD_GAMMA, SOD_TIME = (1.0, 0.0, 1.0), (0.125, 0.0, 0.1), 1.4, 0.2
+
+
+def sod_config(n_left, kernel="cubic"):
+    """The Sod shock tube in 1D: two touching boxes [-1, 0] and [0, 1] on
+    lattices of equal particle mass (n_left and n_left / 8 particles),
+    u = P / ((gamma - 1) rho), adaptive h, Monaghan viscosity (alpha = 1,
+    beta = 2), Courant steps, no gravity or damping."""
+    (rl, _, pl), (rr, _, pr), g = SOD_LEFT, SOD_RIGHT, SOD_GAMMA
+    n_right = max(1, round(n_left * rr / rl))
+    return parse_config(
+        {
+            "dim": 1,
+            "kernel": kernel,
+            "smoothing_length": "adaptive",
+            "eos": "adiabatic",
+            "gamma": g,
+            "viscosity": "monaghan",
+            "dt": "courant",
+            "t_end": SOD_TIME,
+            "output_interval": SOD_TIME,
+            "gravity": 0.0,
+            "damping": 0.0,
+            "body": [
+                {
+                    "n_particles": n_left,
+                    "shape": "box",
+                    "lower": [-1.0],
+                    "upper": [0.0],
+                    "lattice": "cubic",
+                    "mass": rl,
+                    "internal_energy": pl / ((g - 1.0) * rl),
+                },
+                {
+                    "n_particles": n_right,
+                    "shape": "box",
+                    "lower": [0.0],
+                    "upper": [1.0],
+                    "lattice": "cubic",
+                    "mass": rr,
+                    "internal_energy": pr / ((g - 1.0) * rr),
+                },
+            ],
+        }  # fmt: skip
+    )
+
+
+def sod(n_left, kernel="cubic", window=0.4):
+    """L1 errors of density, velocity and pressure of the Sod tube at t = 0.2
+    against the exact Riemann solution (:mod:`toystar.exact.riemann`): the
+    mean over the particles with |x| < ``window`` (away from the tube's open
+    ends) of |q - q_exact|. Returns (errors dict, x, rho, v, P)."""
+    from .exact.riemann import sample
+
+    sim = Simulation(sod_config(n_left, kernel))
+    sim.run()
+    p = sim.p
+    x = p.pos[:, 0]
+    inside = np.abs(x) < window
+    rho_e, v_e, p_e = sample(x[inside], sim.time, SOD_LEFT, SOD_RIGHT, SOD_GAMMA)
+    errors = {
+        "rho": float(np.mean(np.abs(p.rho[inside] - rho_e))),
+        "v": float(np.mean(np.abs(p.vel[inside, 0] - v_e))),
+        "P": float(np.mean(np.abs(p.pressure[inside] - p_e))),
+    }
+    return errors, x, p.rho, p.vel[:, 0], p.pressure
