@@ -79,3 +79,20 @@ def test_adaptive_star_relaxes_to_the_exact_profile():
     p = sim.p
     assert l1_density_error(p.pos, p.mass, p.rho, sim.gravity, 0.75, cfg.k, cfg.n) < 0.015
     assert p.h.max() > 1.5 * p.h.min()  # h did adapt: larger at the thin edge
+
+
+def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
+    # at the root (f a rounding error below 0, so lo = h) the step is h
+    # itself: it must be kept, not taken for a step outside the bracket
+    # (which once doubled h and cost ten bisection sweeps a step)
+    sim = Simulation(_star(2, 50))
+    newton = sim.loops.scheme.newton_h
+    h = np.array([1.0, 1.0, 1.0])
+    m = np.ones(3)
+    rho = np.array([1.0 - 1e-16, 0.5, 2.0])  # m (eta / h)^2 = 1 with eta = 1
+    drho = np.full(3, 1.0)
+    lo, hi, new = np.zeros(3), np.full(3, np.inf), np.empty(3)
+    count = newton(h, m, rho, drho, 1.0, 1e-4, 10.0, lo, hi, new)
+    assert new[0] == 1.0 and count == 2
+    # too little mass in the kernel: h grows; too much: h shrinks (Newton: h - f / f')
+    assert new[1] == pytest.approx(1.0 + 0.5 / 3.0) and new[2] == pytest.approx(1.0 - 1.0 / 3.0)

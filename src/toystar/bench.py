@@ -3,7 +3,9 @@
 A step is the whole leapfrog step: cell sort, density, pressure, pressure
 force, damping and gravity, kicks and drift. Each case is a uniform random
 disc (``disc2d``) or ball (``ball3d``) of radius 0.75 and mass 2 with
-h = 1.2 mean spacings, P = 0.1 rho^2, damping 1 and equilibrium gravity.
+h = 1.2 mean spacings, P = 0.1 rho^2, damping 1 and equilibrium gravity;
+``disc2d-full`` adds adaptive h (eta = 1.2), Monaghan viscosity, the
+energy equation and Courant steps (the standard scheme).
 Timings are the median of ``repeats`` steps after one warm-up step; the
 first force evaluation (JIT compilation or cache load) is reported
 separately. The standard table runs each case in a fresh process so that
@@ -19,7 +21,17 @@ import subprocess
 import sys
 import time
 
-CASES = {"disc2d": 2, "ball3d": 3, "rod1d": 1}
+CASES = {"disc2d": 2, "ball3d": 3, "rod1d": 1, "disc2d-full": 2}
+#: what a "-full" case adds to its base case: the physics of the standard
+#: scheme (adaptive h, Monaghan viscosity, the energy equation, Courant steps)
+FULL = {
+    "smoothing_length": "adaptive",
+    "viscosity": "monaghan",
+    "eos": "adiabatic",
+    "dt": "courant",
+    "t_end": 1e9,
+    "output_interval": 1e9,
+}
 
 
 def case_config(case, n, threads, kernel):
@@ -29,23 +41,24 @@ def case_config(case, n, threads, kernel):
     R = 0.75
     volume = {1: 2 * R, 2: math.pi * R**2, 3: 4.0 / 3.0 * math.pi * R**3}[dim]
     h = 1.2 * (volume / n) ** (1.0 / dim)
-    return parse_config(
-        {
-            "dim": dim,
-            "kernel": kernel,
-            "neighbours": "cells",
-            "smoothing_length": h,
-            "dt": 1e-4,
-            "steps": 1000,
-            "k": 0.1,
-            "n": 1.0,
-            "damping": 1.0,
-            "gravity": "equilibrium",
-            "threads": threads,
-            "body": [{"n_particles": n, "mass": 2.0, "radius": R}],
-        },
-        f"bench case {case}",
-    )
+    data = {
+        "dim": dim,
+        "kernel": kernel,
+        "neighbours": "cells",
+        "smoothing_length": h,
+        "dt": 1e-4,
+        "steps": 1000,
+        "k": 0.1,
+        "n": 1.0,
+        "damping": 1.0,
+        "gravity": "equilibrium",
+        "threads": threads,
+        "body": [{"n_particles": n, "mass": 2.0, "radius": R}],
+    }
+    if case.endswith("-full"):
+        data.update(FULL)
+        del data["steps"]
+    return parse_config(data, f"bench case {case}")
 
 
 def bench_case(case, n, threads, kernel="cubic", repeats=5):
@@ -63,15 +76,15 @@ def bench_case(case, n, threads, kernel="cubic", repeats=5):
     t0 = time.perf_counter()
     sim = Simulation(cfg)
     first = time.perf_counter() - t0
-    sim.step()  # warm-up
+    sim.advance()  # warm-up
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
-        sim.step()
+        sim.advance()
         times.append(time.perf_counter() - t)
     sec = statistics.median(times)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # before the count below
-    nb = float(np.mean(neighbour_counts(sim.p.pos, sim.cutoff * sim.h, sim.dim)))
+    nb = float(np.mean(neighbour_counts(sim.p.pos, sim.cutoff * float(np.median(sim.p.h)), sim.dim)))
     return {
         "case": case,
         "dim": sim.dim,

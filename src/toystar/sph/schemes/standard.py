@@ -210,7 +210,7 @@ def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, h_new):
         else:
             hi[i] = min(hi[i], hi_)
         step = hi_ - f / df if df > 0.0 else -1.0
-        if not (lo[i] < step < hi[i]):
+        if not (lo[i] <= step <= hi[i]):  # (step = h at the root: kept, not bisected)
             if math.isinf(hi[i]):
                 step = 2.0 * hi_
             elif lo[i] == 0.0:
