@@ -36,26 +36,25 @@ def sigma(dim):
 
 
 @inline
-def f(q, dim):
-    """Shape f(q) = a^5 - 6 b^5 + 15 c^5 (see the module docstring)."""
+def _powers(q):
+    """Squares and first powers of a = max(3 - q, 0), b = max(2 - q, 0), c = max(1 - q, 0)."""
     a = max(3.0 - q, 0.0)
     b = max(2.0 - q, 0.0)
     c = max(1.0 - q, 0.0)
-    a2 = a * a
-    b2 = b * b
-    c2 = c * c
+    return a, b, c, a * a, b * b, c * c
+
+
+@inline
+def f(q, dim):
+    """Shape f(q) = a^5 - 6 b^5 + 15 c^5 (see the module docstring)."""
+    a, b, c, a2, b2, c2 = _powers(q)
     return a2 * a2 * a - 6.0 * b2 * b2 * b + 15.0 * c2 * c2 * c
 
 
 @inline
 def df(q, dim):
     """f'(q) = -5 (a^4 - 6 b^4 + 15 c^4)."""
-    a = max(3.0 - q, 0.0)
-    b = max(2.0 - q, 0.0)
-    c = max(1.0 - q, 0.0)
-    a2 = a * a
-    b2 = b * b
-    c2 = c * c
+    a, b, c, a2, b2, c2 = _powers(q)
     return -5.0 * (a2 * a2 - 6.0 * b2 * b2 + 15.0 * c2 * c2)
 
 
