@@ -8,6 +8,9 @@ this runs them at higher resolution and prints what it measured.
   d log(L1) / d log(N) given.
 - energy: leapfrog without damping, energy error at dt, dt/2, dt/4; the
   observed order must be close to 2.
+- Sod shock tube (1D, adaptive h, viscosity, adiabatic gas): L1 errors of
+  density, velocity and pressure against the exact Riemann solution at
+  two or three resolutions must fall at order 0.7 or better.
 - breathing mode: a relaxed star given v = alpha r oscillates with
   omega^2 = g (2 + d/n) (exact, docs/equations.md). With the Gaussian the
   measured frequency agrees within 2% in 1, 2 and 3D and for two
@@ -179,6 +182,18 @@ def run_validation(quick=False, echo=print):
     drifts = [energy_drift(dt) for dt in dts]
     p = order(dts, drifts)
     report("leapfrog energy error", 1.6 < p < 2.6, dt=list(dts), drift=[f"{d:.2e}" for d in drifts], order=round(p, 2))
+    sod_sizes = (200, 400) if quick else (200, 400, 800)
+    sod_errs = [sod(n)[0] for n in sod_sizes]
+    for q in ("rho", "v", "P"):
+        errs = [e[q] for e in sod_errs]
+        p = order(sod_sizes, errs)
+        report(
+            f"Sod shock tube, L1 {q}",
+            -p > 0.7,  # errors fall at least as N^-0.7 (measured 0.9: shocks are first order)
+            N_left=list(sod_sizes),
+            L1=[round(e, 5) for e in errs],
+            order=round(-p, 2),
+        )
     return all(r["passed"] for r in results), results
 
 
