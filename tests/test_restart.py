@@ -41,8 +41,16 @@ def assert_same(a, b):
         {},
         {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0},
         {"smoothing_length": "adaptive", "viscosity": "monaghan"},
+        {
+            "eos": "adiabatic",
+            "viscosity": "monaghan",
+            "viscosity_switch": "cullen_dehnen",
+            "balsara": True,
+            "conductivity": True,
+            "smoothing_length": "adaptive",
+        },
     ],
-    ids=["report", "standard", "adaptive"],
+    ids=["report", "standard", "adaptive", "switch"],
 )
 def test_stop_and_restart_is_bit_identical(tmp_path, physics):
     over = {"damping": 0.7, **physics}
@@ -58,7 +66,10 @@ def test_stop_and_restart_is_bit_identical(tmp_path, physics):
     b = read_snapshot(snapshot_paths(tmp_path / "parts")[-1])
     assert_same(a, b)
     np.testing.assert_array_equal(a.u, b.u)
-    assert sorted(a.extra) == sorted(b.extra) == (["alpha", "du", "vsig"] if physics else [])
+    expect = ["alpha", "divv", "du", "vsig"] if physics else []
+    if "viscosity_switch" in physics:
+        expect = sorted(expect + ["dalpha"])
+    assert sorted(a.extra) == sorted(b.extra) == expect
     for name in a.extra:
         np.testing.assert_array_equal(a.extra[name], b.extra[name], err_msg=name)
     # the row written at the stop stays: it describes a real state of the run

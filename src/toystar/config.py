@@ -39,7 +39,7 @@ class Body(BaseModel):
     shape: Literal["ball", "box"] = "ball"  # a ball of radius around center, or the box lower..upper
     lower: list[float] | None = None  # lower corner of a box, dim numbers
     upper: list[float] | None = None  # upper corner of a box, dim numbers
-    lattice: Literal["random", "cubic"] = "random"  # uniform random points, or a cubic lattice filling the shape
+    lattice: Literal["random", "cubic", "hexagonal"] = "random"  # random points, or a lattice filling the shape
     mass: Scale = 2.0  # total mass of the body (each particle mass / n_particles)
     radius: Scale = 0.75  # radius of the initial ball (disc, segment)
     center: list[float] | None = None  # centre, length dim; default the origin
@@ -73,6 +73,13 @@ class RunConfig(BaseModel):
     viscosity: Literal["none", "monaghan"] = "none"  # artificial viscosity (Monaghan 1997)
     alpha: Annotated[float, Field(ge=0, le=10)] = 1.0  # linear viscosity coefficient
     beta: Annotated[float, Field(ge=0, le=20)] | None = None  # quadratic viscosity coefficient; default 2 alpha
+    viscosity_switch: Literal["none", "morris_monaghan", "cullen_dehnen"] = "none"  # per-particle alpha
+    alpha_min: Annotated[float, Field(ge=0, le=10)] | None = (
+        None  # floor of a switch's alpha; default 0.1 (morris_monaghan), 0 (cullen_dehnen)
+    )
+    alpha_max: Annotated[float, Field(ge=0, le=10)] | None = None  # top and start of a switch's alpha (default alpha)
+    balsara: bool = False  # multiply the viscosity by the Balsara (1995) shear limiter
+    conductivity: bool = False  # artificial conductivity (Price 2008), eos = "adiabatic"
     gravity: Any = "equilibrium"  # g of eq. (17), or "equilibrium" for eq. (22)
     neighbours: Literal["cells", "all_pairs"] = "cells"  # pair search
     gaussian_cutoff: Annotated[float, Field(gt=0)] = 3.0  # Gaussian truncation radius / h (cells only)
@@ -130,6 +137,22 @@ class RunConfig(BaseModel):
             )
         if self.beta is None:
             self.beta = 2.0 * self.alpha
+        for key in ("viscosity_switch", "balsara"):
+            if getattr(self, key) not in ("none", False) and self.viscosity == "none":
+                raise _KeyError(key, getattr(self, key), 'needs viscosity = "monaghan"')
+        if self.viscosity_switch == "none":
+            for key in ("alpha_min", "alpha_max"):
+                if getattr(self, key) is not None:
+                    raise _KeyError(key, getattr(self, key), "is only used with a viscosity_switch")
+        else:
+            if self.alpha_max is None:
+                self.alpha_max = self.alpha
+            if self.alpha_min is None:
+                self.alpha_min = min(0.1 if self.viscosity_switch == "morris_monaghan" else 0.0, self.alpha_max)
+            if self.alpha_min > self.alpha_max:
+                raise _KeyError("alpha_min", self.alpha_min, f"must be <= alpha_max ({self.alpha_max:g})")
+        if self.conductivity and self.eos != "adiabatic":
+            raise _KeyError("conductivity", True, 'needs eos = "adiabatic" (a polytrope has no u to conduct)')
         if self.dt == "courant":
             for key in ("t_end", "output_interval"):
                 if getattr(self, key) is None:
@@ -159,13 +182,13 @@ class RunConfig(BaseModel):
                         raise _KeyError(f"body[{i}].{key}", value, f"must have dim = {self.dim} components")
                 if not all(lo < hi for lo, hi in zip(b.lower, b.upper, strict=True)):
                     raise _KeyError(f"body[{i}].upper", b.upper, f"must exceed lower = {b.lower} in every component")
-                if b.lattice == "cubic":
-                    counts = box_lattice_counts(b.lower, b.upper, b.n_particles)
+                if b.lattice != "random":
+                    counts = box_lattice_counts(b.lower, b.upper, b.n_particles, b.lattice)
                     if math.prod(counts) != b.n_particles:
                         raise _KeyError(
                             f"body[{i}].n_particles",
                             b.n_particles,
-                            f"does not fill a cubic lattice of this box; {math.prod(counts)} would "
+                            f"does not fill a {b.lattice} lattice of this box; {math.prod(counts)} would "
                             f"({' x '.join(map(str, counts))})",
                         )
                 if b.center is None:
@@ -303,12 +326,19 @@ class RunConfig(BaseModel):
 H_SPACINGS = (0.05, 1000.0)
 
 
-def box_lattice_counts(lower, upper, n):
-    """Points per axis of a cubic lattice of about n points filling the box:
-    round(L_a / s) with s = (V / n)^(1/d)."""
+def box_lattice_counts(lower, upper, n, kind="cubic"):
+    """Points per axis of a lattice of about n points filling the box:
+    round(L_a / (s f_a)) with s the spacing of n points in the volume V
+    (s^d = V / n for "cubic", s^d HEX_CELL = V / n for "hexagonal") and f_a
+    the lattice's step along axis a in units of s (1, or
+    :func:`toystar.initial_conditions.hex_steps`)."""
+    from .initial_conditions import HEX_CELL, hex_steps
+
     lengths = [hi - lo for lo, hi in zip(lower, upper, strict=True)]
-    s = (math.prod(lengths) / n) ** (1.0 / len(lengths))
-    return [max(1, round(length / s)) for length in lengths]
+    dim = len(lengths)
+    cell, steps = (1.0, [1.0] * dim) if kind == "cubic" else (HEX_CELL[dim], hex_steps(dim))
+    s = (math.prod(lengths) / n / cell) ** (1.0 / dim)
+    return [max(1, round(length / (s * f))) for length, f in zip(lengths, steps, strict=True)]
 
 
 def _extent(b):

@@ -1,4 +1,7 @@
-"""Initial conditions: balls (segments, discs) and boxes, random or on a cubic lattice; rng passed in."""
+"""Initial conditions: balls (segments, discs) and boxes, random or on a
+cubic or hexagonal lattice; rng passed in."""
+
+import math
 
 import numpy as np
 
@@ -52,21 +55,79 @@ def ball_lattice(n, radius, dim):
     return pts[order[:n]]
 
 
+#: volume per point of the hexagonal lattices of spacing 1 (nearest-neighbour
+#: distance): 1D evenly spaced, 2D triangular (sqrt(3)/2), 3D hexagonal
+#: close packing (1 / sqrt(2))
+HEX_CELL = {1: 1.0, 2: math.sqrt(3.0) / 2.0, 3: 1.0 / math.sqrt(2.0)}
+
+
+def hex_steps(dim):
+    """Row and layer steps of the hexagonal lattice of spacing 1 along each
+    axis: x 1, y sqrt(3)/2 (rows offset by 1/2), z sqrt(2/3) (layers offset
+    by (1/2, 1/(2 sqrt 3)), the ABAB stacking of hexagonal close packing)."""
+    return [1.0, math.sqrt(3.0) / 2.0, math.sqrt(2.0 / 3.0)][:dim]
+
+
+def hexagonal_lattice(lower, upper, counts):
+    """A hexagonal lattice of ``counts`` points per axis filling the box
+    [lower, upper] (counts from :func:`toystar.config.box_lattice_counts`
+    with ``kind = "hexagonal"``): steps d_a = L_a / counts_a; odd rows shift
+    by d_x / 2 and odd layers by (d_x / 2, d_y / 3); every point stays inside
+    the box. For steps in the ratio of :func:`hex_steps` every interior point
+    has 6 (2D) or 12 (3D) nearest neighbours at one distance."""
+    dim = len(counts)
+    d = [(hi - lo) / c for lo, hi, c in zip(lower, upper, counts, strict=True)]
+    idx = np.meshgrid(*[np.arange(c) for c in counts], indexing="ij")
+    idx = [a.ravel() for a in idx]
+    out = np.zeros((idx[0].size, 3))
+    layer = idx[2] % 2 if dim == 3 else 0
+    if dim == 1:
+        out[:, 0] = lower[0] + (idx[0] + 0.5) * d[0]
+        return out
+    row = idx[1] % 2
+    out[:, 0] = lower[0] + (idx[0] + 0.25 + 0.5 * ((row + layer) % 2)) * d[0]
+    out[:, 1] = lower[1] + (idx[1] + 0.5 - (1.0 / 6.0 if dim == 3 else 0.0) + layer / 3.0) * d[1]
+    if dim == 3:
+        out[:, 2] = lower[2] + (idx[2] + 0.5) * d[2]
+    return out
+
+
+def ball_hexagonal(n, radius, dim):
+    """``n`` points of a hexagonal lattice inside the ``dim``-ball: spacing
+    s with s^d HEX_CELL = V / n, a lattice around the origin, the ``n``
+    points nearest the centre (ties broken by position)."""
+    volume = {1: 2.0 * radius, 2: np.pi * radius**2, 3: 4.0 / 3.0 * np.pi * radius**3}[dim]
+    s = (volume / n / HEX_CELL[dim]) ** (1.0 / dim)
+    steps = [s * f for f in hex_steps(dim)]
+    m = [int(np.ceil(radius / st)) + 2 for st in steps]
+    lower = [-(mi + 0.5) * st for mi, st in zip(m, steps, strict=True)]
+    upper = [(mi + 0.5) * st for mi, st in zip(m, steps, strict=True)]
+    pts = hexagonal_lattice(lower, upper, [2 * mi + 1 for mi in m])
+    if dim == 1 and n % 2 == 0:
+        pts[:, 0] += 0.5 * s
+    r2 = np.einsum("ij,ij->i", pts, pts)
+    order = np.lexsort((pts[:, 2], pts[:, 1], pts[:, 0], np.round(r2 / s**2, 9)))
+    return pts[order[:n]]
+
+
 def body_points(rng, b, dim):
     """The starting positions of one body, (n_particles, 3)."""
     if b.shape == "box":
-        if b.lattice == "cubic":
+        if b.lattice != "random":
             from .config import box_lattice_counts
 
-            return cubic_lattice(b.lower, b.upper, box_lattice_counts(b.lower, b.upper, b.n_particles))
+            counts = box_lattice_counts(b.lower, b.upper, b.n_particles, b.lattice)
+            make = cubic_lattice if b.lattice == "cubic" else hexagonal_lattice
+            return make(b.lower, b.upper, counts)
         out = np.zeros((b.n_particles, 3))
         out[:, :dim] = rng.uniform(np.asarray(b.lower), np.asarray(b.upper), (b.n_particles, dim))
         return out
-    p = (
-        ball_lattice(b.n_particles, b.radius, dim)
-        if b.lattice == "cubic"
-        else uniform_ball(rng, b.n_particles, b.radius, dim)
-    )
+    if b.lattice == "cubic":
+        p = ball_lattice(b.n_particles, b.radius, dim)
+    elif b.lattice == "hexagonal":
+        p = ball_hexagonal(b.n_particles, b.radius, dim)
+    else:
+        p = uniform_ball(rng, b.n_particles, b.radius, dim)
     p[:, :dim] += np.asarray(b.center, dtype=float)
     return p
 

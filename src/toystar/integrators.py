@@ -48,18 +48,18 @@ def leapfrog_kdk(p, dt, accelerate):
 
     With an evolved internal energy (``p.u`` and ``p.du`` set) u is kicked
     like v: u(t + dt/2) = u(t) + dt/2 du/dt(t), u(t + dt) = u(t + dt/2) +
-    dt/2 du/dt(t + dt). ``accelerate(p, lag)`` is told the half step, so a
+    dt/2 du/dt(t + dt); so is a viscosity switch's alpha
+    (:meth:`~toystar.particles.Particles.evolved`). ``accelerate(p, lag)`` is told the half step, so a
     scheme whose forces depend on v and u can predict them to t + dt.
     """
     half = 0.5 * dt
     kick_drift(p.pos, p.vel, p.acc, half, dt)
-    evolve_u = p.u is not None and p.du is not None
-    if evolve_u:
-        axpy1(p.u, half, p.du)
+    for value, rate in p.evolved():
+        axpy1(value, half, rate)
     accelerate(p, half)
     axpy(p.vel, half, p.acc)
-    if evolve_u:
-        axpy1(p.u, half, p.du)
+    for value, rate in p.evolved():  # (arrays of the new cell order)
+        axpy1(value, half, rate)
 
 
 INTEGRATORS = {

@@ -53,6 +53,8 @@ class Particles:
         its rate du/dt from the last force evaluation.
     alpha : (N,) artificial viscosity parameter of each particle.
     vsig : (N,) signal speed of the last force evaluation (Courant step).
+    dalpha : (N,) d alpha / dt of a viscosity switch (evolved like u).
+    divv : (N,) div v of the last force evaluation (viscosity switches).
     vpred, upred : velocities (N, 3) and u (N,) the forces see: the
         leapfrog's prediction to the time of the force evaluation.
     """
@@ -70,6 +72,8 @@ class Particles:
     du: np.ndarray | None = None
     alpha: np.ndarray | None = None
     vsig: np.ndarray | None = None
+    dalpha: np.ndarray | None = None
+    divv: np.ndarray | None = None
     vpred: np.ndarray | None = None
     upred: np.ndarray | None = None
     _spare: dict = field(default_factory=dict, repr=False, compare=False)
@@ -97,7 +101,16 @@ class Particles:
     #: recomputed from them by every force evaluation)
     STATE = ("pos", "vel", "mass", "h", "ids", "body")
     #: optional arrays that are reordered with the state when present
-    OPTIONAL = ("u", "alpha", "vpred", "upred")
+    OPTIONAL = ("u", "alpha", "divv", "vpred", "upred")
+
+    def evolved(self):
+        """(value, rate) pairs integrated alongside v: (u, du/dt) and a
+        switch's (alpha, d alpha / dt), where present."""
+        pairs = []
+        for value, rate in (("u", "du"), ("alpha", "dalpha")):
+            if getattr(self, value) is not None and getattr(self, rate) is not None:
+                pairs.append((getattr(self, value), getattr(self, rate)))
+        return pairs
 
     def reorder(self, perm, xyz):
         """Permute the state arrays (:attr:`STATE`) by ``perm`` (new[i] = old[perm[i]])

@@ -114,6 +114,14 @@ class Simulation:
                 if cfg.viscosity != "none"
                 else ""
             )
+            + (
+                f", {cfg.viscosity_switch} switch alpha in [{cfg.alpha_min:g}, {cfg.alpha_max:g}]"
+                if cfg.viscosity_switch != "none"
+                else ""
+            )
+            + (", Balsara limiter" if cfg.balsara else "")
+            + (", Price (2008) conductivity" if cfg.conductivity else "")
+            + (", adaptive h (grad-h)" if cfg.adaptive_h else "")
         )
         if self.scheme_name == "standard":
             self._standard_arrays(fresh=not resume)
@@ -143,8 +151,13 @@ class Simulation:
         p, n, cfg = self.p, self.p.n, self.cfg
         p.du = np.zeros(n) if p.du is None else p.du
         p.vsig = np.zeros(n) if p.vsig is None else p.vsig
+        p.divv = np.zeros(n) if p.divv is None else p.divv
         if p.alpha is None:
-            p.alpha = np.full(n, cfg.alpha if cfg.viscosity != "none" else 0.0)
+            # a switch starts at alpha_max, so a shock present at t = 0 is captured
+            start = cfg.alpha_max if cfg.viscosity_switch != "none" else cfg.alpha
+            p.alpha = np.full(n, start if cfg.viscosity != "none" else 0.0)
+        if cfg.viscosity_switch != "none":
+            p.dalpha = np.zeros(n) if p.dalpha is None else p.dalpha
         if not self.evolves_u:
             p.u = None  # a snapshot's InternalEnergies of a polytrope are derived, not state
         elif p.u is None:
@@ -185,10 +198,13 @@ class Simulation:
                 p.upred = np.add(p.u, lag * p.du, out=p.upred)
         if self.cfg.adaptive_h:
             t = self._solve_h(p)
-            self.scheme.forces(t, p, self._work, self.cfg, adaptive=True)
+            self.scheme.forces(t, p, self._work, self.cfg, adaptive=True, dt=2.0 * lag)
         else:
             t = self._traversal(p, self.cell_size(p))
-            self.scheme.accelerate(t, p, self._work, self.cfg)
+            if self.scheme_name == "standard":  # (2 lag: the time since the last evaluation)
+                self.scheme.accelerate(t, p, self._work, self.cfg, dt=2.0 * lag)
+            else:
+                self.scheme.accelerate(t, p, self._work, self.cfg)
         add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
 
     def _traversal(self, p, cell, brackets=()):

@@ -201,11 +201,12 @@ def run_validation(quick=False, echo=print):
 SOD_LEFT, SOD_RIGHT, SOD_GAMMA, SOD_TIME = (1.0, 0.0, 1.0), (0.125, 0.0, 0.1), 1.4, 0.2
 
 
-def sod_config(n_left, kernel="cubic"):
+def sod_config(n_left, kernel="cubic", **keys):
     """The Sod shock tube in 1D: two touching boxes [-1, 0] and [0, 1] on
     lattices of equal particle mass (n_left and n_left / 8 particles),
     u = P / ((gamma - 1) rho), adaptive h, Monaghan viscosity (alpha = 1,
-    beta = 2), Courant steps, no gravity or damping."""
+    beta = 2), Courant steps, no gravity or damping; ``keys`` override
+    run-file keys (a viscosity switch, conductivity)."""
     (rl, _, pl), (rr, _, pr), g = SOD_LEFT, SOD_RIGHT, SOD_GAMMA
     n_right = max(1, round(n_left * rr / rl))
     return parse_config(
@@ -221,6 +222,7 @@ def sod_config(n_left, kernel="cubic"):
             "output_interval": SOD_TIME,
             "gravity": 0.0,
             "damping": 0.0,
+            **keys,
             "body": [
                 {
                     "n_particles": n_left,
@@ -245,14 +247,14 @@ def sod_config(n_left, kernel="cubic"):
     )
 
 
-def sod(n_left, kernel="cubic", window=0.4):
+def sod(n_left, kernel="cubic", window=0.4, **keys):
     """L1 errors of density, velocity and pressure of the Sod tube at t = 0.2
     against the exact Riemann solution (:mod:`toystar.exact.riemann`): the
     mean over the particles with |x| < ``window`` (away from the tube's open
     ends) of |q - q_exact|. Returns (errors dict, x, rho, v, P)."""
     from .exact.riemann import sample
 
-    sim = Simulation(sod_config(n_left, kernel))
+    sim = Simulation(sod_config(n_left, kernel, **keys))
     sim.run()
     p = sim.p
     x = p.pos[:, 0]

@@ -57,9 +57,17 @@ FIELDS = {
     "InternalEnergyRates": (0, 2, -3, "du/dt of the energy equation at the snapshot (for restarts)"),
     "ViscosityParameters": (0, 0, 0, "Artificial viscosity parameter alpha of each particle"),
     "SignalVelocities": (0, 1, -1, "Signal speed v_sig of the last force evaluation (Monaghan 1997)"),
+    "VelocityDivergences": (0, 0, -1, "SPH div v of the last force evaluation (Monaghan 1992, eq. 3.2)"),
+    "ViscosityParameterRates": (0, 0, -1, "d alpha / dt of the viscosity switch (for restarts)"),
 }
 #: optional fields: snapshot name -> Particles attribute
-OPTIONAL = {"InternalEnergyRates": "du", "ViscosityParameters": "alpha", "SignalVelocities": "vsig"}
+OPTIONAL = {
+    "InternalEnergyRates": "du",
+    "ViscosityParameters": "alpha",
+    "SignalVelocities": "vsig",
+    "VelocityDivergences": "divv",
+    "ViscosityParameterRates": "dalpha",
+}
 
 REQUIRED = ("Coordinates", "Velocities", "Masses", "ParticleIDs", "Densities", "Pressures", "BodyIDs")
 

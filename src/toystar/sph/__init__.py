@@ -47,7 +47,9 @@ def evaluate(
     standard : for ``scheme = "standard"``: a dict with ``vel`` (N, 3),
         ``alpha_i`` (N,) the particles' viscosity parameters, and ``eos``,
         ``gamma``, ``alpha``, ``beta`` as in the run file (``u`` (N,) with
-        ``eos = "adiabatic"``).
+        ``eos = "adiabatic"``); optional ``balsara``, ``conductivity``
+        (default false) and ``gravity`` (0; picks the conductivity's signal
+        speed).
 
     Returns
     -------
@@ -56,7 +58,8 @@ def evaluate(
     rho, pressure : (N,).
     acc : (N, 3).
     With ``scheme = "standard"``: ``(perm, p)``, p holding ``rho``,
-    ``pressure``, ``acc``, ``du``, ``vsig`` in the cell order.
+    ``pressure``, ``acc``, ``du``, ``vsig``, ``divv``, ``curl`` (N, 3) and
+    ``balsara`` in the cell order.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     mass = np.ascontiguousarray(mass, dtype=np.float64)
@@ -86,9 +89,14 @@ def evaluate(
             value = getattr(params, key, None)
             setattr(p, name, None if value is None else np.ascontiguousarray(value, dtype=np.float64)[perm])
         p.vpred, p.upred = p.vel, p.u
-        p.du, p.vsig = np.empty(npart), np.empty(npart)
+        p.du, p.vsig, p.divv = np.empty(npart), np.empty(npart), np.empty(npart)
         params.resolved_gamma = lambda: params.gamma
-    SCHEMES[scheme].accelerate(t, p, SCHEMES[scheme].work_arrays(npart), params)
+        params.resolved_gravity = lambda: getattr(params, "gravity", 0.0)
+        for key, default in (("viscosity_switch", "none"), ("balsara", False), ("conductivity", False)):
+            setattr(params, key, getattr(params, key, default))
+    work = SCHEMES[scheme].work_arrays(npart)
+    SCHEMES[scheme].accelerate(t, p, work, params)
     if scheme == "standard":
+        p.curl, p.balsara = work["curl"], work["balsara"]
         return perm, p
     return perm, p.rho, p.pressure, p.acc

@@ -35,13 +35,31 @@ both. This is Monaghan's Pi = -alpha v_sig w / (2 rho_bar) with
 v_sig = c_i + c_j - (2 beta / alpha) w. Pi_ij >= 0, so the viscous term only
 heats.
 
+A viscosity switch (``viscosity_switch``) evolves alpha_i per particle
+between ``alpha_min`` and ``alpha_max`` (:func:`morris_monaghan`,
+:func:`cullen_dehnen`); with ``balsara`` Pi_ij is multiplied by
+(f_i + f_j) / 2, the Balsara (1995) factor of :func:`balsara_factor`. Both
+read div v and curl v of the density loop.
+
+Artificial conductivity (``conductivity``, Price 2008, eq. 28) adds to du_i/dt::
+
+    sum_j m_j alpha_u v_u (u_i - u_j) / rho_bar F_bar r_ij
+
+(F_bar r_ij = r_hat . grad_i W_ij; alpha_u = 1), antisymmetric in i, j so
+energy stays conserved pair by pair, with v_u = sqrt(|P_i - P_j| / rho_bar)
+(Price 2008) or, with the external gravity, v_u = |v_ij . r_hat_ij|
+(Wadsley et al. 2008; Price et al. 2018, eq. 43): the pressure form would
+conduct heat across the pressure gradient of a star in equilibrium.
+
 Signal speed for the Courant step (Monaghan 1997, sec. 4):
 v_sig,i = max(2 c_i, max_j [c_i + c_j - 3 min(w_ij, 0)]).
 
-Fields: ``D = (rho, drho_dh, inv_h)``;
-``F = (vel, pr, rho, cs, alpha, du, vsig, beta_over_alpha)`` with ``vel``
-(N, 3) the velocities the forces see (the leapfrog's prediction) and ``du``,
-``vsig`` (N,) outputs.
+Fields: ``D = (rho, drho_dh, inv_h, vel, divv, curl)`` (``curl`` (N, 3));
+``F = (vel, pr, rho, cs, alpha, du, vsig, beta_over_alpha, balsara, u,
+pressure, alpha_u, cond_mode)`` with ``vel`` (N, 3) the velocities the
+forces see (the leapfrog's prediction), ``du``, ``vsig`` (N,) outputs,
+``alpha_u`` 0 without conductivity and ``cond_mode`` 0 (pressure) or 1
+(velocity) its signal speed.
 """
 
 import math
@@ -58,54 +76,108 @@ DIM = 0
 UNIFORM_H = False
 
 
-# ---- density loop: eq. (11) and d rho / d h --------------------------------
+# ---- density loop: eq. (11), d rho / d h, div v and curl v -------------------
 @interaction
 def density_start(i, D):
-    return (D[2][i],)
+    vel = D[3]
+    vy = vel[i, 1] if DIM >= 2 else 0.0
+    vz = vel[i, 2] if DIM == 3 else 0.0
+    return (D[2][i], vel[i, 0], vy, vz)
 
 
 @interaction
 def density_zero():
-    return (0.0, 0.0)
+    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@interaction
+def _velocity_terms(ci, j, dx, dy, dz, D):
+    """v_ij . r_ij and the components of v_ij x r_ij (v_ij = v_i - v_j)."""
+    vel = D[3]
+    vx = ci[1] - vel[j, 0]
+    vy = ci[2] - vel[j, 1] if DIM >= 2 else 0.0
+    vz = ci[3] - vel[j, 2] if DIM == 3 else 0.0
+    return vx * dx + vy * dy + vz * dz, vy * dz - vz * dy, vz * dx - vx * dz, vx * dy - vy * dx
 
 
 @interaction
 def density_gather(s, ci, j, mj, dx, dy, dz, r, fi, dfi, D):
-    """j's terms of rho_i and of d rho_i / d h_i (kernel shapes, normalised
-    at the end): sum m_j f(q) and sum m_j (d f(q) + q f'(q)), q = r / h_i."""
+    """j's terms of rho_i, d rho_i / d h_i, div v_i and curl v_i (kernel
+    shapes, normalised at the end): sum m_j f(q), sum m_j (d f(q) + q f'(q)),
+    sum m_j f'(q) / r v_ij . r_ij and sum m_j f'(q) / r v_ij x r_ij, q = r / h_i.
+    (r = 0, the self term, adds f'(0) = 0 times dx = 0 to the last two.)"""
     q = r * ci[0]
-    return (s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi))
+    vr, cx, cy, cz = _velocity_terms(ci, j, dx, dy, dz, D)
+    w = mj * dfi / max(r, 1e-300)
+    return (
+        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr, s[3] + w * cx, s[4] + w * cy, s[5] + w * cz,
+    )  # fmt: skip
 
 
 @interaction
 def density_both(s, ci, i, j, mi, mj, dx, dy, dz, r, fi, dfi, fj, dfj, D):
+    """Both sides of a pair; v_ji . r_ji = v_ij . r_ij and v_ji x r_ji = v_ij x r_ij."""
+    vr, cx, cy, cz = _velocity_terms(ci, j, dx, dy, dz, D)
+    inv_r = 1.0 / max(r, 1e-300)
     qj = r * D[2][j]
     D[0][j] += mi * fj
     D[1][j] += mi * (DIM * fj + qj * dfj)
+    wj = mi * dfj * inv_r
+    D[4][j] += wj * vr
+    curl = D[5]
+    if DIM == 3:
+        curl[j, 0] += wj * cx
+        curl[j, 1] += wj * cy
+    if DIM >= 2:
+        curl[j, 2] += wj * cz
     q = r * ci[0]
-    return (s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi))
+    w = mj * dfi * inv_r
+    return (
+        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr, s[3] + w * cx, s[4] + w * cy, s[5] + w * cz,
+    )  # fmt: skip
 
 
 @interaction
 def density_clear(i, D):
     D[0][i] = 0.0
     D[1][i] = 0.0
+    D[4][i] = 0.0
+    D[5][i, 0] = 0.0
+    D[5][i, 1] = 0.0
+    D[5][i, 2] = 0.0
 
 
 @interaction
 def density_add(i, s, D):
     D[0][i] += s[0]
     D[1][i] += s[1]
+    D[4][i] += s[2]
+    D[5][i, 0] += s[3]
+    D[5][i, 1] += s[4]
+    D[5][i, 2] += s[5]
 
 
 @interaction
 def density_finish(i, hi, D):
-    """rho_i = sigma_d / h_i^d sum_j m_j f(q_ij) and
+    """rho_i = sigma_d / h_i^d sum_j m_j f(q_ij) (eq. 11),
     d rho_i / d h_i = - sigma_d / h_i^(d+1) sum_j m_j (d f + q f')
-    (the derivative of W = sigma_d h^-d f(r / h) at fixed r)."""
+    (the derivative of W = sigma_d h^-d f(r / h) at fixed r), and
+    (Monaghan 1992, eqs. 3.2 and 3.3, with grad_i W_ij = dW/dr r_ij / r and
+    dW/dr = sigma_d h^-(d+1) f'(q))::
+
+        div v_i  = - 1 / rho_i sum_j m_j v_ij . grad_i W_ij
+        curl v_i =   1 / rho_i sum_j m_j v_ij x grad_i W_ij
+
+    (for an adaptive h both are divided by Omega_i afterwards,
+    :func:`grad_h_omega`)."""
     norm = K.sigma(DIM) * D[2][i] ** DIM
     D[0][i] *= norm
     D[1][i] *= -norm * D[2][i]
+    gnorm = norm * D[2][i] / D[0][i]
+    D[4][i] *= -gnorm
+    D[5][i, 0] *= gnorm
+    D[5][i, 1] *= gnorm
+    D[5][i, 2] *= gnorm
 
 
 # ---- force loop -------------------------------------------------------------
@@ -114,7 +186,7 @@ def force_start(i, F):
     vel = F[0]
     vy = vel[i, 1] if DIM >= 2 else 0.0
     vz = vel[i, 2] if DIM == 3 else 0.0
-    return (vel[i, 0], vy, vz, F[1][i], F[2][i], F[3][i], F[4][i])
+    return (vel[i, 0], vy, vz, F[1][i], F[2][i], F[3][i], F[4][i], F[8][i], F[9][i], F[10][i])
 
 
 @interaction
@@ -123,11 +195,12 @@ def force_zero():
 
 
 @interaction
-def _pair(ci, j, dx, dy, dz, inv_r, fi, fj, F):
+def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     """The pair's g (momentum), its terms of du_i/dt and du_j/dt per unit
     partner mass, and v_sig,ij."""
     vel = F[0]
     pr_j = F[1][j]
+    rho_bar = 0.5 * (ci[4] + F[2][j])
     c_j = F[3][j]
     vr = (ci[0] - vel[j, 0]) * dx
     if DIM >= 2:
@@ -135,14 +208,22 @@ def _pair(ci, j, dx, dy, dz, inv_r, fi, fj, F):
     if DIM == 3:
         vr += (ci[2] - vel[j, 2]) * dz
     w = min(vr * inv_r, 0.0)  # approaching pairs only
-    alpha_ij = 0.5 * (ci[6] + F[4][j])
+    alpha_ij = 0.5 * (ci[6] + F[4][j]) * 0.5 * (ci[7] + F[8][j])  # switch times Balsara factor
     v_sig = alpha_ij * (0.5 * (ci[5] + c_j) - F[7] * w)
-    pi_ij = -v_sig * w / (0.5 * (ci[4] + F[2][j]))
+    pi_ij = -v_sig * w / rho_bar
     fbar = 0.5 * (fi + fj)
     visc = pi_ij * fbar
     g = ci[3] * fi + pr_j * fj + visc
     du_i = (ci[3] * fi + 0.5 * visc) * vr
     du_j = (pr_j * fj + 0.5 * visc) * vr
+    if F[11] > 0.0:  # artificial conductivity (Price 2008)
+        if F[12] == 0:
+            v_u = math.sqrt(abs(ci[9] - F[10][j]) / rho_bar)
+        else:
+            v_u = abs(vr) * inv_r
+        cond = F[11] * v_u * (ci[8] - F[9][j]) / rho_bar * fbar * r
+        du_i += cond
+        du_j -= cond
     # neighbours only: a compact kernel's traversal also hands over the
     # candidates past the support, whose F_i = F_j = 0
     v_sig_pair = ci[5] + c_j - 3.0 * w if (fi != 0.0 or fj != 0.0) else 0.0
@@ -152,14 +233,14 @@ def _pair(ci, j, dx, dy, dz, inv_r, fi, fj, F):
 @interaction
 def force_gather(s, ci, j, mj, dx, dy, dz, r, inv_r, fi, fj, F):
     """j's terms of i's acceleration (returned g), du_i/dt and v_sig,i."""
-    g, du_i, du_j, vs = _pair(ci, j, dx, dy, dz, inv_r, fi, fj, F)
+    g, du_i, du_j, vs = _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F)
     return g, (s[0] + mj * du_i, max(s[1], vs))
 
 
 @interaction
 def force_both(s, ci, i, j, mi, mj, dx, dy, dz, r, inv_r, fi, fj, F):
     """Both sides of the pair: i's returned, j's du and v_sig added to F."""
-    g, du_i, du_j, vs = _pair(ci, j, dx, dy, dz, inv_r, fi, fj, F)
+    g, du_i, du_j, vs = _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F)
     F[5][j] += mi * du_j
     F[6][j] = max(F[6][j], vs)
     return g, (s[0] + mj * du_i, max(s[1], vs))
@@ -225,43 +306,135 @@ def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, h_new):
 
 
 @particle_loop
-def grad_h_omega(h, rho, drho_dh, pr):
-    """pr_i /= Omega_i, Omega_i = 1 + h_i / (d rho_i) d rho_i / d h_i
-    (Price 2012, eq. 29 with h = eta (m / rho)^(1/d))."""
+def grad_h_omega(h, rho, drho_dh, pr, divv, curl):
+    """pr_i, div v_i and curl v_i divided by Omega_i = 1 + h_i / (d rho_i)
+    d rho_i / d h_i (Price 2012, eqs. 29, 34 and 65 with h = eta (m / rho)^(1/d))."""
     for i in prange(h.shape[0]):
         omega = 1.0 + h[i] / (DIM * rho[i]) * drho_dh[i]
         pr[i] /= omega
+        divv[i] /= omega
+        for k in range(3):
+            curl[i, k] /= omega
+
+
+# ---- viscosity switches and limiters -----------------------------------------
+#: decay rate of alpha to its floor: tau_i = h_i / (DECAY c_i) (Morris &
+#: Monaghan 1997 use 0.1 to 0.2; Price et al. 2018, Phantom, 0.1)
+DECAY = 0.1
+
+
+@particle_loop
+def balsara_factor(divv, curl, cs, h, out):
+    """f_i = |div v_i| / (|div v_i| + |curl v_i| + 1e-4 c_i / h_i) (Balsara
+    1995; Monaghan 2005, eq. 4.12): near 1 in shocks, near 0 in shear flows.
+    Pi_ij is multiplied by (f_i + f_j) / 2."""
+    for i in prange(divv.shape[0]):
+        a = abs(divv[i])
+        b = math.sqrt(curl[i, 0] ** 2 + curl[i, 1] ** 2 + curl[i, 2] ** 2)
+        den = a + b + 1e-4 * cs[i] / h[i]
+        out[i] = a / den if den > 0.0 else 1.0
+
+
+@particle_loop
+def morris_monaghan(alpha, dalpha, divv, cs, h, alpha_min, alpha_max):
+    """Morris & Monaghan (1997, eq. 9) with the source of Rosswog et al.
+    (2000): alpha_i, clipped to [alpha_min, alpha_max], evolves as::
+
+        d alpha_i / dt = - (alpha_i - alpha_min) / tau_i + S_i,
+        S_i = max(- div v_i, 0) (alpha_max - alpha_i),  tau_i = h_i / (DECAY c_i)
+
+    ``dalpha`` gets the rate; the integrator kicks alpha with it."""
+    for i in prange(alpha.shape[0]):
+        a = min(max(alpha[i], alpha_min), alpha_max)
+        alpha[i] = a
+        dalpha[i] = -(a - alpha_min) * DECAY * cs[i] / h[i] + max(-divv[i], 0.0) * (alpha_max - a)
+
+
+@particle_loop
+def cullen_dehnen(alpha, dalpha, divv, divv_old, dt, curl, cs, h, alpha_min, alpha_max):
+    """Cullen & Dehnen (2010, eqs. 12-14) as in Phantom (Price et al. 2018,
+    eqs. 38-40), with the shock indicator from the time derivative of div v
+    by finite difference over the last step ``dt`` (0: none yet)::
+
+        A_i = xi_i max(- d(div v_i)/dt, 0),
+        xi_i = (div v_i)^2 / ((div v_i)^2 + |curl v_i|^2 + (1e-4 c_i / h_i)^2)
+        alpha_loc,i = alpha_max h_i^2 A_i / (h_i^2 A_i + c_i^2)
+
+    alpha_i jumps to max(alpha_loc, alpha_min) when below it; otherwise it
+    decays towards it: d alpha_i / dt = - (alpha_i - max(alpha_loc, alpha_min)) / tau_i,
+    tau_i = h_i / (DECAY c_i) (the rate goes to ``dalpha``)."""
+    for i in prange(alpha.shape[0]):
+        target = alpha_min
+        if dt > 0.0:
+            d = divv[i]
+            c2 = (cs[i] / h[i]) ** 2
+            xi_den = d * d + curl[i, 0] ** 2 + curl[i, 1] ** 2 + curl[i, 2] ** 2 + 1e-8 * c2
+            xi = d * d / xi_den if xi_den > 0.0 else 0.0
+            big_a = xi * max(-(d - divv_old[i]) / dt, 0.0)
+            if big_a > 0.0:
+                target = max(alpha_max * big_a / (big_a + c2), alpha_min)
+        a = min(max(alpha[i], target), alpha_max)
+        alpha[i] = a
+        dalpha[i] = -(a - target) * DECAY * cs[i] / h[i]
 
 
 # ---- driver -----------------------------------------------------------------
 def work_arrays(n):
     """Scratch of one force evaluation: ``pr`` = P / (Omega rho^2), sound
-    speed ``cs``, d rho / d h."""
-    return {"pr": np.empty(n), "cs": np.empty(n), "drho_dh": np.empty(n)}
+    speed ``cs``, d rho / d h, div v, curl v (N, 3), the Balsara factor."""
+    return {
+        "pr": np.empty(n),
+        "cs": np.empty(n),
+        "drho_dh": np.empty(n),
+        "divv": np.zeros(n),
+        "curl": np.zeros((n, 3)),
+        "balsara": np.ones(n),
+    }
 
 
 def density(t, p, work, cfg):
-    """The density loop: rho and d rho / d h into ``p.rho``, ``work["drho_dh"]``."""
-    t.density((p.rho, work["drho_dh"], t.inv_h))
+    """The density loop: rho, d rho / d h, div v and curl v (of the
+    predicted velocities ``p.vpred``) into ``p.rho`` and ``work``."""
+    t.density((p.rho, work["drho_dh"], t.inv_h, p.vpred, work["divv"], work["curl"]))
 
 
-def forces(t, p, work, cfg, adaptive=False):
-    """EOS, then the force loop: ``p.acc``, ``p.du``, ``p.vsig``. The forces
-    see the predicted velocities ``p.vpred`` and, for the ideal gas, the
-    predicted ``p.upred``; with ``adaptive`` the grad-h factor Omega."""
+def forces(t, p, work, cfg, adaptive=False, dt=0.0):
+    """EOS, the viscosity switch, then the force loop: ``p.acc``, ``p.du``,
+    ``p.vsig``. The forces see the predicted velocities ``p.vpred`` and,
+    for the ideal gas, the predicted ``p.upred``; with ``adaptive`` the
+    grad-h factor Omega. ``dt``: time since the last force evaluation (the
+    Cullen-Dehnen switch differences div v over it; 0 at the start).
+    ``p.divv`` then holds this evaluation's div v."""
     gamma = cfg.resolved_gamma()
+    u = p.upred if cfg.eos == "adiabatic" else p.rho  # (p.rho: a placeholder, unread)
     if cfg.eos == "adiabatic":
-        eos.adiabatic_state(p.rho, p.upred, gamma, p.pressure, work["pr"], work["cs"])
+        eos.adiabatic_state(p.rho, u, gamma, p.pressure, work["pr"], work["cs"])
     else:
         eos.polytrope_state(p.rho, cfg.k, gamma, p.pressure, work["pr"], work["cs"])
+    sch = t.loops.scheme
     if adaptive:
-        t.loops.scheme.grad_h_omega(p.h, p.rho, work["drho_dh"], work["pr"])
+        sch.grad_h_omega(p.h, p.rho, work["drho_dh"], work["pr"], work["divv"], work["curl"])
+    if cfg.viscosity_switch == "morris_monaghan":
+        sch.morris_monaghan(p.alpha, p.dalpha, work["divv"], work["cs"], t.h, cfg.alpha_min, cfg.alpha_max)
+    elif cfg.viscosity_switch == "cullen_dehnen":
+        sch.cullen_dehnen(
+            p.alpha, p.dalpha, work["divv"], p.divv, dt, work["curl"], work["cs"], t.h, cfg.alpha_min, cfg.alpha_max
+        )
+    if p.divv is not None:
+        p.divv[:] = work["divv"]
+    if cfg.balsara:
+        sch.balsara_factor(work["divv"], work["curl"], work["cs"], t.h, work["balsara"])
     beta_over_alpha = cfg.beta / cfg.alpha if cfg.alpha > 0 else 0.0
-    F = (p.vpred, work["pr"], p.rho, work["cs"], p.alpha, p.du, p.vsig, beta_over_alpha)
+    alpha_u = 1.0 if cfg.conductivity else 0.0
+    cond_mode = 1 if cfg.resolved_gravity() > 0 else 0
+    F = (
+        p.vpred, work["pr"], p.rho, work["cs"], p.alpha, p.du, p.vsig, beta_over_alpha, work["balsara"], u,
+        p.pressure, alpha_u, cond_mode,
+    )  # fmt: skip
     t.force(F, p.acc)
 
 
-def accelerate(t, p, work, cfg):
+def accelerate(t, p, work, cfg, dt=0.0):
     """One force evaluation at fixed h: :func:`density`, then :func:`forces`."""
     density(t, p, work, cfg)
-    forces(t, p, work, cfg)
+    forces(t, p, work, cfg, dt=dt)
