@@ -78,10 +78,7 @@ def run(run_file, out, restart, overwrite, no_figures, quiet):
         from .plotting.figures import run_figures
 
         run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
-    click.echo(
-        f"toystar: {sim.cfg.n_particles} particles, {sim.step_number} steps "
-        f"in {result['wall_seconds']:.2f} s -> {folder}"
-    )
+    click.echo(f"toystar: {sim.p.n} particles, {sim.step_number} steps in {result['wall_seconds']:.2f} s -> {folder}")
 
 
 @main.command()

@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from .integrators import INTEGRATORS
 from .kernels import KERNELS
@@ -54,10 +54,11 @@ class RunConfig(BaseModel):
 
     dim: Literal[1, 2, 3] = 2  # number of space dimensions
     kernel: str = "cubic"  # a name in toystar.kernels.KERNELS
-    smoothing_length: Any = "report"  # a number, "report" for eq. (16), or "adaptive": h = eta (m / rho)^(1/d)
+    smoothing_length: Any = "report"  # a number, "report" (eq. 16), "adaptive" (h = eta (m / rho)^(1/d)) or "file"
     eta: Annotated[float, Field(ge=0.5, le=5)] | None = (
         None  # h / (m / rho)^(1/d) with "adaptive"; default the kernel's
     )
+    h_max: Positive | None = None  # cap of an adaptive h; default 10 times the largest starting h
     dt: Any = 0.04  # fixed time step, or "courant" for the Courant and force conditions
     steps: Annotated[int, Field(gt=0)] = 200  # number of time steps (fixed dt)
     output_every: Annotated[int, Field(gt=0)] = 10  # steps between snapshots (fixed dt)
@@ -87,7 +88,10 @@ class RunConfig(BaseModel):
     threads: Annotated[int, Field(ge=0)] = 0  # threads of the compiled loops, 0 = all cores
     allow_overlap: bool = False  # allow bodies whose initial balls overlap
     description: str = ""  # free text stored with the outputs
-    body: Annotated[list[Body], Field(min_length=1)]  # the stars, [[body]] tables
+    body: Annotated[list[Body], Field(min_length=1)] | None = None  # the stars, [[body]] tables
+    initial_conditions: str | None = None  # an HDF5 file of particles replacing the bodies
+
+    _ic: Any = PrivateAttr(default=None)  # the particles of initial_conditions, once read
 
     @field_validator("kernel", "integrator")
     @classmethod
@@ -100,10 +104,10 @@ class RunConfig(BaseModel):
     @field_validator("smoothing_length")
     @classmethod
     def _smoothing_length(cls, v):
-        if v in ("report", "adaptive"):
+        if v in ("report", "adaptive", "file"):
             return v
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise ValueError('must be a finite number > 0, "report" or "adaptive"')
+            raise ValueError('must be a finite number > 0, "report", "adaptive" or "file"')
         return float(v)
 
     @field_validator("dt")
@@ -125,7 +129,26 @@ class RunConfig(BaseModel):
         return float(v)
 
     @model_validator(mode="after")
-    def _consistent(self):
+    def _consistent(self, info):
+        context = info.context or {}
+        if self.initial_conditions is None:
+            if self.body is None:
+                need = 'is required: one [[body]] table per star, or initial_conditions = "FILE.h5"'
+                raise _KeyError("body", None, need)
+            if self.smoothing_length == "file":
+                raise _KeyError("smoothing_length", "file", "takes h from initial_conditions; give that file")
+        else:
+            if self.body is not None:
+                raise _KeyError(
+                    "initial_conditions", self.initial_conditions, "replaces the [[body]] tables; give one or the other"
+                )
+            self.body = []
+            path = Path(self.initial_conditions).expanduser()
+            if not path.is_absolute() and context.get("base") is not None:
+                path = Path(context["base"]) / path
+            self.initial_conditions = str(path.resolve())
+            if context.get("read_files", True):
+                self._read_initial_conditions()
         if self.gamma is None:
             self.gamma = 1.0 + 1.0 / self.n
         elif self.eos == "polytropic" and self.gamma != 1.0 + 1.0 / self.n:
@@ -206,6 +229,8 @@ class RunConfig(BaseModel):
         for i, b in enumerate(self.body):
             if b.internal_energy is not None and self.eos != "adiabatic":
                 raise _KeyError(f"body[{i}].internal_energy", b.internal_energy, 'is only used with eos = "adiabatic"')
+        if self.initial_conditions is not None and self._ic is None and self.gravity == "equilibrium":
+            raise _KeyError("gravity", "equilibrium", "needs the initial_conditions file read (give g as a number)")
         try:
             g = self.resolved_gravity()
             if not math.isfinite(g):
@@ -214,15 +239,34 @@ class RunConfig(BaseModel):
             raise _KeyError(
                 "gravity",
                 self.gravity,
-                f"eq. (22) overflows for M = {self.total_mass:g}, R = {self.body[0].radius:g}, k = {self.k:g}, "
+                f"eq. (22) overflows for M = {self.total_mass:g}, R = {self._radius():g}, k = {self.k:g}, "
                 f"n = {self.n:g}; give g as a number or change those",
             ) from None
+        if self._ic is not None:
+            # resolved now, so that a restart (which never reads the file) runs the same physics
+            self.gravity = g
+            if self.smoothing_length == "report" and isinstance(self.dt, float):
+                self.smoothing_length = self.resolved_h()
         if self.smoothing_length != "adaptive":
             if self.eta is not None:
                 raise _KeyError("eta", self.eta, 'is only used with smoothing_length = "adaptive"')
         elif self.eta is None:
             self.eta = KERNELS[self.kernel].eta
-        if self.smoothing_length not in ("report", "adaptive") or isinstance(self.dt, float):
+        if self.h_max is not None and not self.adaptive_h:
+            raise _KeyError("h_max", self.h_max, 'is only used with smoothing_length = "adaptive"')
+        if self.adaptive_h and self.h_max is None:
+            # (cells follow the largest h, so one runaway particle must not make them huge)
+            self.h_max = 10.0 * self.starting_h_max()
+        if self._ic is not None and isinstance(self.smoothing_length, float):
+            spacing = self._ic.spacing(self.dim)
+            if not H_SPACINGS[0] <= self.smoothing_length / spacing <= H_SPACINGS[1]:
+                raise _KeyError(
+                    "smoothing_length",
+                    self.smoothing_length,
+                    f"is {self.smoothing_length / spacing:.3g} mean nearest-neighbour distances ({spacing:.3g}) of "
+                    f"initial_conditions; allowed {H_SPACINGS[0]:g} to {H_SPACINGS[1]:g}",
+                )
+        if self.body and (self.smoothing_length not in ("report", "adaptive") or isinstance(self.dt, float)):
             h = self.resolved_h()
             for i, b in enumerate(self.body):
                 spacing = (body_volume(b, self.dim) / b.n_particles) ** (1.0 / self.dim)
@@ -257,12 +301,55 @@ class RunConfig(BaseModel):
         return self
 
     # ---- derived quantities -------------------------------------------------
+    def _read_initial_conditions(self):
+        from .io.initial import InitialConditionsError, read_initial_conditions
+
+        kern = KERNELS[self.kernel]
+        support = kern.support if kern.support is not None else min(self.gaussian_cutoff, 3.0)
+        try:
+            self._ic = read_initial_conditions(
+                self.initial_conditions, self.dim, support, kern.swift_gamma[self.dim - 1]
+            )
+        except InitialConditionsError as err:
+            reason = str(err).removeprefix(f"{self.initial_conditions}: ")
+            raise _KeyError("initial_conditions", self.initial_conditions, reason) from None
+        if self.smoothing_length == "file" and self._ic.h is None:
+            raise _KeyError("smoothing_length", "file", "needs ScaleLengths or SmoothingLengths in initial_conditions")
+        if self._ic.u is not None and self.eos != "adiabatic":
+            self._ic.u = None  # a polytrope's u follows from rho
+
+    def starting_h_max(self) -> float:
+        """Largest starting h of an adaptive run: eta (V / N)^(1/d) of the
+        sparsest body, or of initial_conditions the largest h of the file
+        (else eta times the mean nearest-neighbour distance)."""
+        if self.initial_conditions is not None:
+            ic = self.initial_particles
+            return float(ic.h.max()) if ic.h is not None else self.eta * ic.spacing(self.dim)
+        return max(self.eta * self.body_spacing(b) for b in self.body)
+
+    @property
+    def initial_particles(self):
+        """The :class:`~toystar.io.initial.InitialConditions` of ``initial_conditions`` (read on first use)."""
+        if self.initial_conditions is not None and self._ic is None:
+            self._read_initial_conditions()
+        return self._ic
+
+    def _radius(self) -> float:
+        """R of eq. (22): the first body's radius, or the farthest particle of initial_conditions."""
+        if self.initial_conditions is not None:
+            return self._ic.radius
+        return self.body[0].radius
+
     @property
     def n_particles(self) -> int:
+        if self.initial_conditions is not None:
+            return self.initial_particles.n
         return sum(b.n_particles for b in self.body)
 
     @property
     def total_mass(self) -> float:
+        if self.initial_conditions is not None:
+            return self.initial_particles.total_mass
         return sum(b.mass for b in self.body)
 
     @property
@@ -284,7 +371,14 @@ class RunConfig(BaseModel):
 
         With "adaptive", the starting h of the densest body:
         eta (m / rho_mean)^(1/d), refined per particle by every force evaluation.
+        With initial_conditions, "adaptive" and "file" give the smallest h
+        of the file (or eta times the mean nearest-neighbour distance).
         """
+        if self.initial_conditions is not None and self.smoothing_length in ("adaptive", "file"):
+            ic = self.initial_particles
+            if ic.h is not None:
+                return float(ic.h.min())
+            return self.eta * ic.spacing(self.dim)
         if self.adaptive_h:
             return min(self.eta * self.body_spacing(b) for b in self.body)
         if self.smoothing_length == "report":
@@ -309,7 +403,7 @@ class RunConfig(BaseModel):
         if self.gravity == "equilibrium":
             from .exact.polytrope import equilibrium_gravity
 
-            return equilibrium_gravity(self.total_mass, self.body[0].radius, self.k, self.n, self.dim)
+            return equilibrium_gravity(self.total_mass, self._radius(), self.k, self.n, self.dim)
         return float(self.gravity)
 
     def to_dict(self) -> dict:
@@ -317,6 +411,8 @@ class RunConfig(BaseModel):
         data = self.model_dump(exclude_none=True)
         if self.timed:  # the step count is not a key of a time-bounded run
             del data["steps"], data["output_every"]
+        if self.initial_conditions is not None:  # the file replaces the bodies
+            del data["body"]
         return data
 
 
@@ -410,10 +506,15 @@ def _format_validation(err: ValidationError, data: dict, source: str) -> str:
     return _format(source, key, e.get("input"), msg[0].lower() + msg[1:])
 
 
-def parse_config(data: dict, source: str = "run file") -> RunConfig:
-    """Validate a run-file dictionary; raise :class:`ConfigError` on the first problem."""
+def parse_config(data: dict, source: str = "run file", base=None, read_files=True) -> RunConfig:
+    """Validate a run-file dictionary; raise :class:`ConfigError` on the first problem.
+
+    ``base``: folder that a relative ``initial_conditions`` path is relative
+    to (the run file's; default the working directory). ``read_files``:
+    read and check that file now (a restart, which starts from a
+    snapshot, does not need it)."""
     try:
-        return RunConfig.model_validate(data)
+        return RunConfig.model_validate(data, context={"base": base, "read_files": read_files})
     except ValidationError as err:
         raise ConfigError(_format_validation(err, data, source)) from None
 
@@ -425,16 +526,16 @@ def load_config(path) -> RunConfig:
         text = path.read_text()
     except OSError as err:
         raise ConfigError(f"{path}: cannot read run file ({err.strerror})") from None
-    return loads_config(text, str(path))
+    return loads_config(text, str(path), base=path.parent)
 
 
-def loads_config(text: str, source: str = "run file") -> RunConfig:
+def loads_config(text: str, source: str = "run file", base=None, read_files=True) -> RunConfig:
     """Parse and validate TOML text; malformed TOML reports line and column."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{source}: malformed TOML: {err}") from None
-    return parse_config(data, source)
+    return parse_config(data, source, base, read_files)
 
 
 def dumps_config(cfg: RunConfig) -> str:

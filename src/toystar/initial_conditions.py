@@ -162,3 +162,23 @@ def make_bodies(bodies, dim, seed, h):
     return Particles.create(
         np.concatenate(pos), np.concatenate(vel), np.concatenate(mass), np.full(n, float(h)), np.concatenate(tag)
     )
+
+
+def file_particles(ic, cfg, h):
+    """The particles of an ``initial_conditions`` file
+    (:class:`toystar.io.initial.InitialConditions`), in the file's order:
+    ids, bodies and, for the ideal gas, u as given; h is the file's for
+    ``smoothing_length = "file"`` (and the start of "adaptive", else eta
+    times the mean nearest-neighbour distance), ``h`` otherwise."""
+    n = ic.n
+    if cfg.smoothing_length in ("file", "adaptive") and ic.h is not None:
+        hs = ic.h.copy()
+    elif cfg.smoothing_length == "adaptive":
+        hs = np.full(n, cfg.eta * ic.spacing(cfg.dim))
+    else:
+        hs = np.full(n, float(h))
+    p = Particles.create(ic.pos.copy(), ic.vel.copy(), ic.mass.copy(), hs, ic.body.copy())  # (ic stays intact)
+    p.ids = ic.ids.copy()
+    if cfg.eos == "adiabatic" and ic.u is not None:
+        p.u = np.array(ic.u, dtype=np.float64)
+    return p

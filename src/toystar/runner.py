@@ -129,9 +129,10 @@ def restart_run(folder, progress=True):
     run_file = folder / "run.toml"
     if not run_file.exists():
         raise OutputError(f"{folder}: not a toystar run folder (no run.toml)")
-    cfg = loads_config(run_file.read_text(), str(run_file))
+    # (read_files=False: the run goes on from a snapshot, not from initial_conditions)
+    cfg = loads_config(run_file.read_text(), str(run_file), read_files=False)
     snap = last_snapshot(folder)
-    stored = loads_config(snap.config_toml, f"{snap.path} /Toystar RunConfig")
+    stored = loads_config(snap.config_toml, f"{snap.path} /Toystar RunConfig", read_files=False)
     if stored.model_dump() != cfg.model_dump():
         raise ConfigError(f"{run_file}: differs from the run file stored in {snap.path}; restore it to restart")
     if snap.acc is None:

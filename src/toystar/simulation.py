@@ -16,7 +16,7 @@ import numpy as np
 from . import eos
 from ._numba import pjit, prange, set_threads
 from .forces import add_external, external_potential
-from .initial_conditions import make_bodies
+from .initial_conditions import file_particles, make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
 from .neighbours.cells import sort_by_cell
@@ -70,7 +70,8 @@ class Simulation:
         self.cfg = cfg
         self.dim = cfg.dim
         self.kernel = get_kernel(cfg.kernel)
-        self.h = cfg.resolved_h()
+        from_file = cfg.initial_conditions is not None
+        self.h = float(particles.h.min()) if (particles is not None and from_file) else cfg.resolved_h()
         self.gravity = cfg.resolved_gravity()
         self.integrator, self.order = INTEGRATORS[cfg.integrator]
         self.threads = set_threads(cfg.threads)
@@ -80,18 +81,22 @@ class Simulation:
         else:
             self.cutoff = self.kernel.support
         self.compact = self.kernel.support is not None and self.cutoff == self.kernel.support
-        self.p = particles if particles is not None else make_bodies(cfg.body, cfg.dim, cfg.seed, self.h)
-        if cfg.adaptive_h and particles is None:
-            # start from each body's mean density: h = eta (V / N)^(1/d)
-            start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
-            self.p.h[:] = np.asarray(start_h)[self.p.body]
+        if particles is not None:
+            self.p = particles
+        elif from_file:
+            self.p = file_particles(cfg.initial_particles, cfg, self.h)
+        else:
+            self.p = make_bodies(cfg.body, cfg.dim, cfg.seed, self.h)
+            if cfg.adaptive_h:
+                # start from each body's mean density: h = eta (V / N)^(1/d)
+                start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
+                self.p.h[:] = np.asarray(start_h)[self.p.body]
         # h is fixed per particle for the whole run (set by the initial
         # conditions or the snapshot), so what depends on it is computed once
         self.uniform_h = bool(self.p.h.min() == self.p.h.max()) and not cfg.adaptive_h
         self._hmax = float(self.p.h.max())
-        #: cap of an adaptive h: 10 times the largest starting h (cells follow
-        #: the largest h, so one runaway particle must not make them huge)
-        self.h_max = 10.0 * (max(cfg.eta * cfg.body_spacing(b) for b in cfg.body) if cfg.adaptive_h else self._hmax)
+        #: cap of an adaptive h (``h_max``: 10 times the largest starting h)
+        self.h_max = cfg.h_max if cfg.adaptive_h else self._hmax
         self.reach = self.REACH[self.compact]
         self._cell_size = (
             math.inf if cfg.neighbours == "all_pairs" else self.cutoff * float(self.p.h.max()) / self.reach
@@ -131,10 +136,13 @@ class Simulation:
         self.last_dt = 0.0  # the step that led to the current state
         self._first_dt = None
         extent = max(
-            max(abs(x) for x in b.lower + b.upper)
-            if b.shape == "box"
-            else math.dist(b.center, [0.0] * self.dim) + b.radius
-            for b in cfg.body
+            (
+                max(abs(x) for x in b.lower + b.upper)
+                if b.shape == "box"
+                else math.dist(b.center, [0.0] * self.dim) + b.radius
+                for b in cfg.body
+            ),
+            default=float(np.sqrt(np.einsum("ij,ij->i", self.p.pos, self.p.pos).max())),
         )
         self.runaway_radius = RUNAWAY_FACTOR * max(extent, self.h)
         if not resume:
@@ -160,10 +168,18 @@ class Simulation:
             p.dalpha = np.zeros(n) if p.dalpha is None else p.dalpha
         if not self.evolves_u:
             p.u = None  # a snapshot's InternalEnergies of a polytrope are derived, not state
+        elif p.u is None and not cfg.body:
+            p.u = np.zeros(n)  # (initial_conditions without InternalEnergies: set isentropic below)
         elif p.u is None:
             given = np.array([b.internal_energy if b.internal_energy is not None else 0.0 for b in cfg.body])
             p.u = given[p.body].astype(np.float64)
-        self._isentropic = np.array([b.internal_energy is None for b in cfg.body]) if fresh else np.zeros(1, bool)
+        if not fresh:
+            self._isentropic = np.zeros(1, bool)
+        elif cfg.initial_conditions is not None:
+            # a file without InternalEnergies starts isentropic, one with them as given
+            self._isentropic = np.full(int(p.body.max()) + 1, cfg.initial_particles.u is None)
+        else:
+            self._isentropic = np.array([b.internal_energy is None for b in cfg.body])
 
     # ---- physics ------------------------------------------------------------
     #: stencil half-width in cells (cells are interaction radius / reach wide),

@@ -1,0 +1,185 @@
+"""Initial conditions from an HDF5 file (``initial_conditions = "FILE.h5"``).
+
+The file follows the snapshot layout of :mod:`toystar.io.snapshot`
+(SWIFT / GADGET names), so a toystar snapshot or a file written by a
+user's script both work. In ``/PartType0``:
+
+- required: ``Coordinates`` (N, 3), ``Velocities`` (N, 3), ``Masses`` (N,);
+- optional: ``ParticleIDs`` (unique, default 1..N), ``InternalEnergies``
+  (u >= 0), ``SmoothingLengths`` (SWIFT convention, kernel support / gamma_K;
+  toystar's own ``ScaleLengths`` is used first when present), ``BodyIDs``
+  (integers >= 0, default 0);
+- optional ``/Header`` attribute ``Dimension`` (must equal the run's dim).
+
+Positions are used as given; a toystar snapshot's shift into the box
+(``/Toystar`` ``Shift``) is undone (its ``CodeCoordinates`` are the
+bit-exact unshifted positions and are used when present).
+"""
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+
+class InitialConditionsError(ValueError):
+    """A file that cannot serve as initial conditions; the message says why."""
+
+
+@dataclass
+class InitialConditions:
+    """Particles read from a file, in the file's order."""
+
+    path: Path
+    pos: np.ndarray  # (N, 3)
+    vel: np.ndarray  # (N, 3)
+    mass: np.ndarray  # (N,)
+    ids: np.ndarray  # (N,) int64
+    body: np.ndarray  # (N,) int32
+    u: np.ndarray | None  # (N,) or None
+    h: np.ndarray | None  # (N,) toystar's h, or None
+
+    @property
+    def n(self) -> int:
+        return len(self.mass)
+
+    @property
+    def total_mass(self) -> float:
+        return float(self.mass.sum())
+
+    @property
+    def radius(self) -> float:
+        """Distance of the farthest particle from the centre of mass."""
+        com = (self.mass[:, None] * self.pos).sum(0) / self.mass.sum()
+        return float(np.sqrt(((self.pos - com) ** 2).sum(1).max()))
+
+    def spacing(self, dim) -> float:
+        """Mean distance to the nearest neighbour (a k-d tree query)."""
+        from scipy.spatial import cKDTree
+
+        x = self.pos[:, :dim]
+        if self.n < 2:
+            return 1.0
+        d, _ = cKDTree(x).query(x, k=2)
+        return float(d[:, 1].mean())
+
+
+def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
+    """Read and check an initial-conditions file for a ``dim``-dimensional run.
+
+    ``support`` and ``gamma_k`` convert SWIFT's ``SmoothingLengths`` to
+    toystar's h = SmoothingLengths gamma_K / support (the inverse of what
+    the snapshot writer stores). Raises :class:`InitialConditionsError`
+    naming the file, the dataset and the problem.
+    """
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise InitialConditionsError(f"{where}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise InitialConditionsError(f"{where}: not a readable HDF5 file ({err})") from None
+    with f:
+        if "PartType0" not in f:
+            raise InitialConditionsError(f"{where}: no /PartType0 group (the gas particles)")
+        pt = f["PartType0"]
+        missing = [k for k in ("Coordinates", "Velocities", "Masses") if k not in pt]
+        if missing:
+            raise InitialConditionsError(f"{where}: /PartType0 lacks {', '.join(missing)} (required)")
+        if "Header" in f and "Dimension" in f["Header"].attrs:
+            file_dim = int(np.ravel(f["Header"].attrs["Dimension"])[0])
+            if file_dim != dim:
+                raise InitialConditionsError(f"{where}: /Header Dimension is {file_dim}, the run has dim = {dim}")
+        if "CodeCoordinates" in pt:
+            pos = pt["CodeCoordinates"][...]
+        else:
+            pos = pt["Coordinates"][...]
+            if "Toystar" in f and "Shift" in f["Toystar"].attrs:
+                pos = pos + np.asarray(f["Toystar"].attrs["Shift"], dtype=float)
+        data = {"Coordinates": pos, "Velocities": pt["Velocities"][...], "Masses": pt["Masses"][...]}
+        for name in ("ParticleIDs", "InternalEnergies", "ScaleLengths", "SmoothingLengths", "BodyIDs"):
+            data[name] = pt[name][...] if name in pt else None
+    n = len(data["Masses"])
+    if n == 0:
+        raise InitialConditionsError(f"{where}: /PartType0/Masses is empty")
+    for name in ("Coordinates", "Velocities"):
+        arr = np.asarray(data[name], dtype=float)
+        if arr.shape != (n, 3):
+            raise InitialConditionsError(f"{where}: /PartType0/{name} has shape {arr.shape}, expected ({n}, 3)")
+        if not np.all(np.isfinite(arr)):
+            raise InitialConditionsError(f"{where}: /PartType0/{name} holds non-finite values")
+        if np.any(arr[:, dim:] != 0.0):
+            raise InitialConditionsError(
+                f"{where}: /PartType0/{name} has non-zero components beyond dim = {dim}; "
+                "set dim to the file's dimension"
+            )
+        data[name] = np.ascontiguousarray(arr)
+    for name in ("Masses", "ParticleIDs", "InternalEnergies", "ScaleLengths", "SmoothingLengths", "BodyIDs"):
+        arr = data[name]
+        if arr is None:
+            continue
+        if np.shape(arr) != (n,):
+            raise InitialConditionsError(f"{where}: /PartType0/{name} has shape {np.shape(arr)}, expected ({n},)")
+        if name in ("ParticleIDs", "BodyIDs"):
+            if not np.issubdtype(arr.dtype, np.integer):
+                raise InitialConditionsError(f"{where}: /PartType0/{name} must hold integers (got {arr.dtype})")
+            continue
+        arr = np.asarray(arr, dtype=float)
+        low_ok = arr > 0 if name != "InternalEnergies" else arr >= 0
+        if not np.all(np.isfinite(arr) & low_ok):
+            bad = arr[~(np.isfinite(arr) & low_ok)][0]
+            rule = ">= 0" if name == "InternalEnergies" else "> 0"
+            raise InitialConditionsError(
+                f"{where}: /PartType0/{name} holds {float(bad):g}; every value must be finite and {rule}"
+            )
+        data[name] = arr
+    ids = data["ParticleIDs"]
+    if ids is None:
+        ids = np.arange(1, n + 1, dtype=np.int64)
+    elif len(np.unique(ids)) != n:
+        raise InitialConditionsError(f"{where}: /PartType0/ParticleIDs are not unique")
+    body = data["BodyIDs"]
+    if body is None:
+        body = np.zeros(n, dtype=np.int32)
+    elif body.min() < 0:
+        raise InitialConditionsError(f"{where}: /PartType0/BodyIDs holds {int(body.min())}; ids must be >= 0")
+    h = data["ScaleLengths"]
+    if h is None and data["SmoothingLengths"] is not None and support is not None and math.isfinite(support):
+        h = data["SmoothingLengths"] * gamma_k / support
+    return InitialConditions(
+        path=path,
+        pos=data["Coordinates"],
+        vel=data["Velocities"],
+        mass=data["Masses"],
+        ids=np.ascontiguousarray(ids, dtype=np.int64),
+        body=np.ascontiguousarray(body, dtype=np.int32),
+        u=data["InternalEnergies"],
+        h=h,
+    )
+
+
+def write_initial_conditions(path, pos, vel, mass, u=None, h=None, ids=None, body=None, dim=None):
+    """Write a minimal initial-conditions file (the layout above) from
+    arrays; ``pos`` and ``vel`` (N, d) or (N, 3); ``h`` is toystar's h
+    (stored as ScaleLengths). A helper for scripts and tests."""
+    n = len(mass)
+
+    def three(a):
+        out = np.zeros((n, 3))
+        a = np.asarray(a, dtype=float).reshape(n, -1)
+        out[:, : a.shape[1]] = a
+        return out
+
+    with h5py.File(path, "w") as f:
+        if dim is not None:
+            f.create_group("Header").attrs["Dimension"] = np.array([dim], dtype=np.int32)
+        pt = f.create_group("PartType0")
+        pt["Coordinates"] = three(pos)
+        pt["Velocities"] = three(vel)
+        pt["Masses"] = np.asarray(mass, dtype=float)
+        for name, arr in (("InternalEnergies", u), ("ScaleLengths", h), ("ParticleIDs", ids), ("BodyIDs", body)):
+            if arr is not None:
+                pt[name] = np.asarray(arr)
