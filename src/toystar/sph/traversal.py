@@ -225,7 +225,10 @@ def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
                     dx = xi - x[j]
                     dy = yi - y[j] if DIM >= 2 else 0.0
                     dz = zi - z[j] if DIM == 3 else 0.0
-                    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if not UNIFORM_H and r2 >= (K.SUPPORT * max(h[i], h[j])) ** 2:
+                        continue  # beyond both supports (cells follow the largest h: most candidates)
+                    r = math.sqrt(r2)
                     qi = r * inv_hi
                     fi = K.f(qi, DIM)
                     dfi = K.df(qi, DIM)
@@ -296,7 +299,10 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
                     dx = xi - x[j]
                     dy = yi - y[j] if DIM >= 2 else 0.0
                     dz = zi - z[j] if DIM == 3 else 0.0
-                    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if not UNIFORM_H and r2 >= (K.SUPPORT * max(h[i], h[j])) ** 2:
+                        continue  # beyond both supports: adds exactly zero
+                    r = math.sqrt(r2)
                     inv_r = 1.0 / max(r, 1e-300)
                     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
                     if UNIFORM_H:
