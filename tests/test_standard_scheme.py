@@ -11,6 +11,7 @@ from toystar.config import parse_config
 from toystar.kernels import KERNELS
 from toystar.simulation import NumericalError, Simulation
 from toystar.sph import oracle
+from toystar.validate import collision
 
 
 def _state(rng, n, dim, varying_h, h0):
@@ -46,34 +47,6 @@ def test_compiled_standard_force_equals_oracle(dim, varying_h, pair_once, rng):
     np.testing.assert_allclose(p.du, du_o[perm], rtol=0, atol=1e-12 * np.abs(du_o).max())
     np.testing.assert_allclose(p.vsig, vs_o[perm], rtol=1e-13)
     assert np.abs(acc_o).max() > 0 and np.abs(du_o).max() > 0
-
-
-def collision(dt, steps, n=600, viscosity="monaghan", eos="adiabatic", h=0.07):
-    """The head-on collision of the physics issue, smaller: two equal discs of
-    radius 0.75 at x = -1 and +1 meeting at 4 (relative), no gravity, no
-    damping, cubic spline."""
-    cfg = parse_config(
-        {
-            "dim": 2,
-            "kernel": "cubic",
-            "smoothing_length": h,
-            "dt": dt,
-            "steps": steps,
-            "output_every": steps,
-            "damping": 0.0,
-            "gravity": 0.0,
-            "viscosity": viscosity,
-            "eos": eos,
-            "body": [
-                {"n_particles": n, "center": [-1.0, 0.0], "velocity": [2.0, 0.0]},
-                {"n_particles": n, "center": [1.0, 0.0], "velocity": [-2.0, 0.0]},
-            ],
-        }
-    )
-    sim = Simulation(cfg)
-    d0 = sim.diagnostics()
-    sim.run()
-    return sim, d0, sim.diagnostics()
 
 
 def test_collision_without_viscosity_interpenetrates():

@@ -140,15 +140,30 @@ def plot(snapshot, out):
 
 
 @main.command()
-@click.option("--quick", is_flag=True, help="Smaller resolutions (about 20 s).")
-@click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
-def validate(quick, as_json):
-    """Heavier physics checks against exact solutions (equilibrium, energy order)."""
-    from .validate import run_validation
+@click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
+@click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
+@click.option(
+    "--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+    help="Folder for validation.json, validation.md (the table) and one figure per group.",
+)  # fmt: skip
+@click.option("--group", "groups", multiple=True, help="Run only this group (repeatable): equilibria, modes, ...")
+@_guarded
+def validate(quick, as_json, out, groups):
+    """Check toystar against exact solutions: equilibria, linear modes, Sod, collisions, energy order."""
+    from .validation import GROUPS, run_suite
 
-    ok, results = run_validation(quick=quick, echo=(lambda *a: None) if as_json else click.echo)
+    unknown = [g for g in groups if g not in GROUPS]
+    if unknown:
+        raise click.BadParameter(f"{unknown[0]!r}; allowed: {', '.join(GROUPS)}", param_hint="--group")
+    ok, cases = run_suite(
+        quick=quick, out=out, echo=(lambda *a: None) if as_json else click.echo, groups=groups or None
+    )
     if as_json:
-        click.echo(json.dumps(results))
+        from .validation import _json_default
+
+        click.echo(json.dumps([c.as_dict() for c in cases], default=_json_default))
+    elif out is not None:
+        click.echo(f"toystar: wrote {out / 'validation.json'} and {out / 'validation.md'}")
     sys.exit(0 if ok else 1)
 
 

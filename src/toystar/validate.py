@@ -1,24 +1,22 @@
-"""``toystar validate``: the heavier physics checks, with stated tolerances.
+"""The physics runs behind ``toystar validate`` (:mod:`toystar.validation`
+assembles them into cases, tolerances and figures) and behind the tests,
+which run each at a cheap resolution.
 
-The test suite runs a cheap version of each (tests/test_simulation.py);
-this runs them at higher resolution and prints what it measured.
-
-- equilibrium: a star relaxed with damping against eq. (20), for growing N
-  in 2D and 3D; the L1 error must fall with N, with the observed order
-  d log(L1) / d log(N) given.
-- energy: leapfrog without damping, energy error at dt, dt/2, dt/4; the
-  observed order must be close to 2.
-- Sod shock tube (1D, adaptive h, viscosity, adiabatic gas): L1 errors of
-  density, velocity and pressure against the exact Riemann solution at
-  two or three resolutions must fall at order 0.7 or better.
-- breathing mode: a relaxed star given v = alpha r oscillates with
-  omega^2 = g (2 + d/n) (exact, docs/equations.md). With the Gaussian the
-  measured frequency agrees within 2% in 1, 2 and 3D and for two
-  polytropic indices (measured: +0.3% 1D, -0.8% to +0.1% 2D, -1.3% 3D at
-  N = 4000); the cubic spline runs +1.7% fast at every N and h tried
-  (N = 400 to 1600, h = 1 to 2.5 spacings), so it is held to 3%.
+- equilibrium: a star relaxed with damping against eq. (20)
+  (:func:`equilibrium_l1`, fixed or adaptive h; :func:`relaxed_star`).
+- linear modes: a relaxed star given the velocity field of an exact mode
+  (:mod:`toystar.exact.modes`), frequency measured (:func:`linear_mode`).
+- breathing mode at fixed h (the report's physics, :func:`breathing_mode`):
+  with the Gaussian within 2% in 1, 2 and 3D; the cubic spline runs +1.7%
+  fast at every N (at h = 1.3 spacings; +1.4% to +2.0% for 1 to 2
+  spacings): a fixed h breaks the scale invariance of the SPH sums that
+  makes the homologous mode exact with an adaptive h (+0.01% there;
+  docs/equations.md), so the error is the kernel's, not the resolution's.
+- energy: leapfrog without damping, energy error at dt, dt/2, dt/4.
+- Sod shock tube (:func:`sod`) and the head-on collision (:func:`collision`).
 """
 
+import copy
 import math
 
 import numpy as np
@@ -35,13 +33,18 @@ def spaced_h(n, dim, radius=0.75, factor=1.3):
     return factor * (vol / n) ** (1.0 / dim)
 
 
-def equilibrium_l1(kernel, n, dim=2, t_end=8.0):
+def equilibrium_l1(kernel, n, dim=2, t_end=8.0, smoothing="fixed"):
     """L1 density error (eq. 20) of a star of n particles relaxed to ``t_end``.
 
     Report runs 4 and 5 (M = 2, R = 0.75, k = 0.1, n = 1, damping 1,
     eq. 22 gravity) with h = 1.3 spacings and dt = 0.25 h / 0.8 (below the
-    Courant limit for the central sound speed 0.67 of the 2D star).
+    Courant limit for the central sound speed 0.67 of the 2D star), or
+    with ``smoothing = "adaptive"`` (:func:`relaxed_star`).
     """
+    if smoothing == "adaptive":
+        sim = relaxed_star(dim, n, kernel, "adaptive", 1.0, t_end)
+        p = sim.p
+        return l1_density_error(p.pos, p.mass, p.rho, sim.gravity, 0.75, sim.cfg.k, sim.cfg.n)
     h = spaced_h(n, dim)
     dt = min(0.04, 0.25 * h / 0.8)
     cfg = parse_config(
@@ -59,6 +62,102 @@ def equilibrium_l1(kernel, n, dim=2, t_end=8.0):
     sim.run()
     p = sim.p
     return l1_density_error(p.pos, p.mass, p.rho, sim.gravity, 0.75, cfg.k, cfg.n)
+
+
+#: radius of the validation stars (report runs 4 and 5)
+STAR_RADIUS = 0.75
+
+
+def _star_keys(dim, n_particles, kernel, smoothing, poly_n):
+    """Run-file keys of a validation star: M = 2, R = 0.75, k = 0.1, eq. (22)
+    gravity; in 1D an evenly spaced start (random close pairs need a far
+    smaller step), in 2D and 3D random points (they relax to a glass; a
+    lattice start keeps a crystal whose shear rigidity makes the bar mode 2%
+    fast); h = 1.3 spacings ("fixed") or adaptive with the kernel's eta;
+    dt = 0.2 h / 0.8 (h of the mean spacing)."""
+    keys = {
+        "dim": dim,
+        "kernel": kernel,
+        "n": poly_n,
+        "output_every": 1,
+        "body": [{"n_particles": n_particles, "radius": STAR_RADIUS, "lattice": "hexagonal" if dim == 1 else "random"}],
+    }
+    if smoothing == "adaptive":
+        keys["smoothing_length"] = "adaptive"
+        h = spaced_h(n_particles, dim, factor=1.2)
+    else:
+        h = spaced_h(n_particles, dim)
+        keys["smoothing_length"] = h
+    keys["dt"] = min(0.02, 0.2 * h / 0.8)
+    return keys
+
+
+_RELAXED = {}
+
+
+#: damping of the relaxations of :func:`relaxed_star`: near critical for the
+#: sloshing and breathing modes (omega = 1.3 and 2.5 in 2D), so after t = 8
+#: the residual motion is ~1e-4 of the sound speed (eps = 1, the report's,
+#: leaves ~2% of the initial breathing)
+RELAX_DAMPING = 2.5
+
+
+def relaxed_star(dim, n_particles, kernel="cubic", smoothing="adaptive", poly_n=1.0, t_relax=8.0):
+    """A star relaxed with damping (:data:`RELAX_DAMPING`) to ``t_relax``
+    from a hexagonal lattice: the Simulation at its end (cached; callers
+    copy the particles)."""
+    key = (dim, n_particles, kernel, smoothing, poly_n, t_relax)
+    if key not in _RELAXED:
+        keys = _star_keys(dim, n_particles, kernel, smoothing, poly_n)
+        steps = max(1, int(round(t_relax / keys["dt"])))
+        sim = Simulation(parse_config({**keys, "steps": steps, "damping": RELAX_DAMPING}))
+        sim.run()
+        _RELAXED[key] = sim
+    return _RELAXED[key]
+
+
+def linear_mode(dim, l, k, n_particles, kernel="cubic", smoothing="adaptive", poly_n=1.0, periods=2.0, amplitude=0.01):
+    """Measured and exact angular frequency of the linear mode (l, k)
+    (:mod:`toystar.exact.modes`) of a relaxed star.
+
+    The relaxed star (:func:`relaxed_star`) gets v = eps grad psi, with
+    max |v| = ``amplitude`` times the central sound speed, and runs without
+    damping for ``periods`` periods of the exact mode. The mode's amplitude
+    q(t) = sum m v . grad psi / sum m |grad psi|^2 (the velocity projected
+    on the mode's field, psi centred on the centre of mass) is fitted with
+    a cos(omega t) + b sin(omega t) + c. Returns (omega, omega_exact, t, q).
+    """
+    from scipy.optimize import curve_fit
+
+    from .exact.modes import mode_omega, mode_shape
+
+    relaxed = relaxed_star(dim, n_particles, kernel, smoothing, poly_n)
+    g = relaxed.gravity
+    omega = mode_omega(l, k, poly_n, dim, g)
+    keys = _star_keys(dim, n_particles, kernel, smoothing, poly_n)
+    steps = int(round(periods * 2 * math.pi / omega / keys["dt"]))
+    p = copy.deepcopy(relaxed.p)
+    p.vel[:] = 0.0
+
+    def projection(q):
+        centre = (q.mass[:, None] * q.pos).sum(0) / q.mass.sum() if l != 1 else np.zeros(3)
+        _, grad = mode_shape(q.pos - centre, l, k, poly_n, dim, STAR_RADIUS)
+        weight = q.mass * np.einsum("ij,ij->i", grad, grad)
+        return grad, float(np.sum(q.mass * np.einsum("ij,ij->i", q.vel, grad)) / np.sum(weight))
+
+    grad, _ = projection(p)
+    c0 = math.sqrt(g * STAR_RADIUS**2 / (2.0 * poly_n))
+    p.vel[:] = amplitude * c0 / np.abs(grad).max() * grad
+    free = Simulation(parse_config({**keys, "steps": steps, "damping": 0.0}), particles=p)
+    t, q = [], []
+    free.run(on_output=lambda s: (t.append(s.time), q.append(projection(s.p)[1])))
+    t, q = np.array(t), np.array(q)
+
+    def model(t, a, b, c, w):
+        return a * np.cos(w * t) + b * np.sin(w * t) + c
+
+    (_, _, _, w), _ = curve_fit(model, t, q, p0=[q[0], 0.0, 0.0, omega])
+    return abs(float(w)), omega, t, q
 
 
 def energy_drift(dt, n=200, t_end=2.0):
@@ -127,74 +226,6 @@ def breathing_mode(n_particles, dim=2, poly_n=1.0, kernel="cubic", alpha=0.05, p
 def order(xs, ys):
     """Least-squares slope of log(y) against log(x)."""
     return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
-
-
-def run_validation(quick=False, echo=print):
-    """Run every check; returns (all passed, list of result dicts)."""
-    results = []
-
-    def report(name, passed, **measured):
-        results.append({"check": name, "passed": bool(passed), **measured})
-        echo(f"{'PASS' if passed else 'FAIL'}  {name}: " + ", ".join(f"{k} = {v}" for k, v in measured.items()))
-
-    sizes2 = (100, 400, 1600) if quick else (100, 400, 1600, 6400)
-    for kernel in ("cubic", "gaussian"):
-        errs = [equilibrium_l1(kernel, n) for n in sizes2]
-        falling = all(a > b for a, b in zip(errs, errs[1:], strict=False))
-        report(
-            f"2D equilibrium, {kernel}",
-            falling,
-            N=list(sizes2),
-            L1=[round(e, 5) for e in errs],
-            order=round(order(sizes2, errs), 2),
-        )
-    sizes3 = (500, 2000) if quick else (500, 2000, 8000)
-    errs = [equilibrium_l1("cubic", n, dim=3) for n in sizes3]
-    report(
-        "3D equilibrium, cubic",
-        all(a > b for a, b in zip(errs, errs[1:], strict=False)),
-        N=list(sizes3),
-        L1=[round(e, 5) for e in errs],
-        order=round(order(sizes3, errs), 2),
-    )
-    if quick:
-        cases = [("gaussian", 2, 1.0, 400, 0.02), ("cubic", 2, 1.0, 400, 0.03)]
-    else:
-        cases = [
-            ("gaussian", 1, 1.0, 200, 0.02),
-            ("gaussian", 2, 1.0, 1600, 0.02),
-            ("gaussian", 2, 1.5, 1600, 0.02),
-            ("gaussian", 3, 1.0, 4000, 0.02),
-            ("cubic", 2, 1.0, 1600, 0.03),
-        ]
-    for kernel, dim, poly_n, npart, tol in cases:
-        w, w0 = breathing_mode(npart, dim, poly_n, kernel=kernel)
-        report(
-            f"breathing mode, {kernel}, {dim}D, n = {poly_n}",
-            abs(w / w0 - 1) < tol,
-            N=npart,
-            omega=round(w, 4),
-            exact=round(w0, 4),
-            error=f"{w / w0 - 1:+.2%}",
-            tolerance=f"{tol:.0%}",
-        )
-    dts = (0.02, 0.01) if quick else (0.02, 0.01, 0.005)
-    drifts = [energy_drift(dt) for dt in dts]
-    p = order(dts, drifts)
-    report("leapfrog energy error", 1.6 < p < 2.6, dt=list(dts), drift=[f"{d:.2e}" for d in drifts], order=round(p, 2))
-    sod_sizes = (200, 400) if quick else (200, 400, 800)
-    sod_errs = [sod(n)[0] for n in sod_sizes]
-    for q in ("rho", "v", "P"):
-        errs = [e[q] for e in sod_errs]
-        p = order(sod_sizes, errs)
-        report(
-            f"Sod shock tube, L1 {q}",
-            -p > 0.7,  # errors fall at least as N^-0.7 (measured 0.9: shocks are first order)
-            N_left=list(sod_sizes),
-            L1=[round(e, 5) for e in errs],
-            order=round(-p, 2),
-        )
-    return all(r["passed"] for r in results), results
 
 
 #: Sod (1978): left and right states (rho, u, P), gamma = 1.4, t = 0.2
@@ -266,3 +297,41 @@ def sod(n_left, kernel="cubic", window=0.4, **keys):
         "P": float(np.mean(np.abs(p.pressure[inside] - p_e))),
     }
     return errors, x, p.rho, p.vel[:, 0], p.pressure
+
+
+def collision(dt, steps, n=600, viscosity="monaghan", eos="adiabatic", h=0.07, **keys):
+    """The head-on collision of the physics issue, smaller: two equal discs
+    of radius 0.75 at x = -1 and +1 meeting at 4 (relative), no gravity, no
+    damping, cubic spline, fixed h. ``keys`` override run-file keys.
+    Returns (simulation at the end, diagnostics at the start, at the end)."""
+    cfg = parse_config(
+        {
+            "dim": 2,
+            "kernel": "cubic",
+            "smoothing_length": h,
+            "dt": dt,
+            "steps": steps,
+            "output_every": steps,
+            "damping": 0.0,
+            "gravity": 0.0,
+            "viscosity": viscosity,
+            "eos": eos,
+            **keys,
+            "body": [
+                {"n_particles": n, "center": [-1.0, 0.0], "velocity": [2.0, 0.0]},
+                {"n_particles": n, "center": [1.0, 0.0], "velocity": [-2.0, 0.0]},
+            ],
+        }
+    )
+    sim = Simulation(cfg)
+    d0 = sim.diagnostics()
+    sim.run()
+    return sim, d0, sim.diagnostics()
+
+
+def interpenetration(p, depth=0.3):
+    """Fraction of each star's particles more than ``depth`` past the contact
+    plane x = 0 (body 0 came from x < 0): the larger of the two."""
+    x0 = p.pos[p.body == 0, 0]
+    x1 = p.pos[p.body == 1, 0]
+    return max(float((x0 > depth).mean()), float((x1 < -depth).mean()))

@@ -1,0 +1,51 @@
+"""The validation suite's machinery: cases, validation.json, the table, figures, the CLI."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from toystar.validation import GROUPS, Case, markdown_table, mode_tolerance, run_suite
+
+KEYS = {"name", "measured", "exact", "error", "tolerance", "passed", "reason"}
+
+
+def test_suite_writes_json_table_and_figure(tmp_path):
+    # the energy group: second order in dt (measured 2.00)
+    ok, cases = run_suite(quick=True, out=tmp_path, echo=lambda *a: None, groups=["energy"])
+    doc = json.loads((tmp_path / "validation.json").read_text())
+    assert ok and doc["passed"] and len(doc["cases"]) == len(cases) == 1
+    assert KEYS <= set(doc["cases"][0])
+    assert doc["cases"][0]["exact"] == 2.0 and abs(doc["cases"][0]["measured"] - 2.0) < 0.4
+    assert (tmp_path / doc["cases"][0]["plot"]).stat().st_size > 1000
+    table = (tmp_path / "validation.md").read_text()
+    assert "| leapfrog energy error" in table and "| yes |" in table
+
+
+def test_table_marks_failures():
+    cases = [Case("a", 1.0, 0.0, 1.0, 0.5, False, "r", "g"), Case("b", 0.1, 0.0, 0.1, 0.5, True, "r", "g", order=-1.0)]
+    table = markdown_table(cases)
+    assert "**no**" in table.splitlines()[2] and "| yes |" in table.splitlines()[3] and "| -1 |" in table
+
+
+def test_mode_tolerances_grow_with_the_mode_and_are_tight_for_the_exact_ones():
+    assert mode_tolerance(1, 0, 2) == mode_tolerance(0, 1, 3) == 0.001
+    assert mode_tolerance(2, 2, 2) > mode_tolerance(2, 0, 2) > 0.001
+
+
+@pytest.mark.parametrize("args,code,message", [(["--group", "nope"], 2, "allowed: equilibria")])
+def test_cli_refuses_unknown_groups(args, code, message):
+    r = subprocess.run([sys.executable, "-m", "toystar.cli", "validate", *args], capture_output=True, text=True)
+    assert r.returncode == code and message in r.stderr
+
+
+def test_cli_writes_the_folder(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "validate", "--quick", "--group", "energy", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0 and "PASS" in r.stdout
+    assert (tmp_path / "validation.json").exists() and (tmp_path / "energy.png").exists()
+    assert set(GROUPS) >= {"equilibria", "modes", "kernels", "sod", "collision", "energy"}
