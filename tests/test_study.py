@@ -83,3 +83,27 @@ def test_run6_collision_merges_and_settles(study):
     s = read_snapshot(snapshot_paths(study / "run6")[-1])
     centres = [(s.mass[s.body == b, None] * s.pos[s.body == b]).sum(0) / s.mass[s.body == b].sum() for b in (0, 1)]
     assert np.linalg.norm(centres[0] - centres[1]) < 0.02  # one star, both bodies mixed through it
+
+
+def test_seed_plus_pairs_report_physics_with_full_physics(tmp_path):
+    # every seed-plus file parses; each "_plus" run differs from its partner
+    # by the physics keys only, and a few steps of each run (smoke test)
+    from toystar.config import load_config
+    from toystar.plotting.figures import comparison
+    from toystar.runner import start_run
+    from toystar.studies import study_files, study_pairs
+
+    configs = {Path(str(f)).stem: load_config(f) for f in study_files("seed-plus")}
+    assert sorted(configs) == sorted(n for pair in study_pairs("seed-plus") for n in pair)
+    for a, b in study_pairs("seed-plus"):
+        report, full = configs[a], configs[b]
+        assert report.scheme == "report" and full.scheme == "standard"
+        assert full.adaptive_h and full.viscosity_switch == "cullen_dehnen" and full.eos == "adiabatic" and full.timed
+        assert [x.model_dump() for x in report.body] == [x.model_dump() for x in full.body]
+        assert (report.damping, report.resolved_gravity()) == (full.damping, full.resolved_gravity())
+        short_a = report.model_copy(update={"steps": 4, "output_every": 2})
+        short_b = full.model_copy(update={"t_end": 4 * short_a.dt, "output_interval": 2 * short_a.dt})
+        start_run(short_a, tmp_path / a, progress=False)
+        start_run(short_b, tmp_path / b, progress=False)
+        comparison(snapshot_paths(tmp_path / a), snapshot_paths(tmp_path / b), tmp_path / f"{a}.png", (a, b))
+        assert (tmp_path / f"{a}.png").stat().st_size > 5000

@@ -30,3 +30,12 @@ def has_exact_profile(cfg) -> bool:
 def mean_radius(pos, mass):
     """Mass-weighted mean distance from the centre of mass."""
     return float(np.sum(mass * radii_from_centre(pos, mass)) / mass.sum())
+
+
+def interpenetration(p, depth=0.3):
+    """Fraction of each star's particles more than ``depth`` past the contact
+    plane x = 0 of a head-on collision (body 0 came from x < 0, body 1 from
+    x > 0): the larger of the two. ``p``: particles or a snapshot."""
+    x0 = p.pos[p.body == 0, 0]
+    x1 = p.pos[p.body == 1, 0]
+    return max(float((x0 > depth).mean()), float((x1 < -depth).mean()))

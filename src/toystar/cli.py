@@ -82,14 +82,15 @@ def run(run_file, out, restart, overwrite, no_figures, quiet):
 
 
 @main.command()
-@click.argument("name", type=click.Choice(["seed"]))
+@click.argument("name", type=click.Choice(["seed", "seed-plus"]))
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 @click.option("--overwrite", is_flag=True, help="Replace earlier outputs of the study.")
 @click.option("--no-figures", is_flag=True, help="Skip figures and animations.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 @_guarded
 def study(name, out, overwrite, no_figures, quiet):
-    """Run a shipped study: "seed" is the report's Table 1 (runs 1-7)."""
+    """Run a shipped study: "seed" is the report's Table 1 (runs 1-7); "seed-plus" redoes runs 6, 7 and a
+    fast head-on collision with adaptive h, viscosity with a switch, the adiabatic gas and Courant steps."""
     from .study import run_study
 
     summary = run_study(name, out, overwrite=overwrite, progress=not quiet, make_figures=not no_figures, log=click.echo)

@@ -1,4 +1,6 @@
-"""The report's study: the seven runs of Table 1, their figures and a summary."""
+"""The shipped studies (:mod:`toystar.studies`): the report's seven runs of
+Table 1 ("seed") and the report-physics / full-physics pairs ("seed-plus"),
+their figures and a summary."""
 
 import json
 import time
@@ -6,13 +8,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import has_exact_profile, l1_density_error
+from .analysis import has_exact_profile, interpenetration, l1_density_error
 from .config import load_config
 from .io.output import atomic_write_text, snapshot_paths
 from .io.snapshot import read_snapshot
 from .plotting import figures
 from .runner import prepare_folder, start_run
-from .studies import study_files
+from .studies import study_files, study_pairs
+
+
+def _thermal(snap):
+    """sum m u of a snapshot (u evolved, or the polytrope's n k rho^(1/n))."""
+    return float(np.sum(snap.mass * snap.u)) if snap.u is not None else None
 
 
 def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=print):
@@ -41,13 +48,18 @@ def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=
             "kernel": cfg.kernel,
             "neighbours": cfg.neighbours,
             "n_particles": cfg.n_particles,
-            "steps": cfg.steps,
+            "steps": sim.step_number,
             "dt": cfg.dt,
+            "t_end": sim.time,
             "smoothing_length": sim.h,
             "gravity": sim.gravity,
             "wall_seconds": round(result["wall_seconds"], 4),
         }
         final = read_snapshot(snapshot_paths(folder)[-1])
+        first = read_snapshot(snapshot_paths(folder)[0])
+        if run_name.startswith("headon"):
+            entry["interpenetration"] = interpenetration(final)
+        entry["thermal_energy"] = [_thermal(first), _thermal(final)]
         if has_exact_profile(cfg):
             R = cfg.body[0].radius
             entry["l1_density_error"] = l1_density_error(final.pos, final.mass, final.rho, sim.gravity, R, cfg.k, cfg.n)
@@ -57,12 +69,17 @@ def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=
             figures.run_figures(folder, snapshot_paths(folder), cfg, sim.gravity, run_name)
             entry["figure_seconds"] = round(time.perf_counter() - t0, 3)
         runs.append(entry)
-        msg = f"{run_name}: N = {cfg.n_particles}, {cfg.steps} steps, {result['wall_seconds']:.2f} s"
+        msg = f"{run_name}: N = {cfg.n_particles}, {sim.step_number} steps, {result['wall_seconds']:.2f} s"
+        if "interpenetration" in entry:
+            msg += f", interpenetration {entry['interpenetration']:.1%}"
         if "l1_density_error" in entry:
             msg += f", L1 density error {entry['l1_density_error']:.4f}"
         log(msg)
     if make_figures and profiles:
         figures.figure4(profiles, out / "figure4.png")
+    if make_figures:
+        for a, b in study_pairs(name):
+            figures.comparison(snapshot_paths(out / a), snapshot_paths(out / b), out / f"compare_{a}.png", (a, b))
     summary = {
         "study": name,
         "runs": runs,

@@ -75,6 +75,8 @@ def _star_keys(dim, n_particles, kernel, smoothing, poly_n):
     lattice start keeps a crystal whose shear rigidity makes the bar mode 2%
     fast); h = 1.3 spacings ("fixed") or adaptive with the kernel's eta;
     dt = 0.2 h / 0.8 (h of the mean spacing)."""
+    from .kernels import KERNELS
+
     keys = {
         "dim": dim,
         "kernel": kernel,
@@ -84,7 +86,7 @@ def _star_keys(dim, n_particles, kernel, smoothing, poly_n):
     }
     if smoothing == "adaptive":
         keys["smoothing_length"] = "adaptive"
-        h = spaced_h(n_particles, dim, factor=1.2)
+        h = spaced_h(n_particles, dim, factor=KERNELS[kernel].eta)
     else:
         h = spaced_h(n_particles, dim)
         keys["smoothing_length"] = h
@@ -104,13 +106,17 @@ RELAX_DAMPING = 2.5
 
 def relaxed_star(dim, n_particles, kernel="cubic", smoothing="adaptive", poly_n=1.0, t_relax=8.0):
     """A star relaxed with damping (:data:`RELAX_DAMPING`) to ``t_relax``
-    from a hexagonal lattice: the Simulation at its end (cached; callers
-    copy the particles)."""
+    with Courant steps (a random start has close pairs that a fixed step
+    would not survive): the Simulation at its end (cached; callers copy the
+    particles)."""
     key = (dim, n_particles, kernel, smoothing, poly_n, t_relax)
     if key not in _RELAXED:
         keys = _star_keys(dim, n_particles, kernel, smoothing, poly_n)
-        steps = max(1, int(round(t_relax / keys["dt"])))
-        sim = Simulation(parse_config({**keys, "steps": steps, "damping": RELAX_DAMPING}))
+        del keys["dt"], keys["output_every"]
+        timed = {"dt": "courant", "t_end": t_relax, "output_interval": t_relax, "damping": RELAX_DAMPING}
+        if smoothing != "adaptive":
+            keys["smoothing_length"] = float(keys["smoothing_length"])
+        sim = Simulation(parse_config({**keys, **timed}))
         sim.run()
         _RELAXED[key] = sim
     return _RELAXED[key]
@@ -327,11 +333,3 @@ def collision(dt, steps, n=600, viscosity="monaghan", eos="adiabatic", h=0.07, *
     d0 = sim.diagnostics()
     sim.run()
     return sim, d0, sim.diagnostics()
-
-
-def interpenetration(p, depth=0.3):
-    """Fraction of each star's particles more than ``depth`` past the contact
-    plane x = 0 (body 0 came from x < 0): the larger of the two."""
-    x0 = p.pos[p.body == 0, 0]
-    x1 = p.pos[p.body == 1, 0]
-    return max(float((x0 > depth).mean()), float((x1 < -depth).mean()))

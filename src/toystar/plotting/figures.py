@@ -79,6 +79,25 @@ def particle_panels(snaps, path, title="", n_panels=6):
     plt.close(fig)
 
 
+def comparison(snaps_a, snaps_b, path, titles=("a", "b"), n_panels=4):
+    """Two runs side by side (one row each) at ``n_panels`` times: evenly
+    spaced outputs of the first, and the output of the second nearest in
+    time to each (seed-plus: report physics above, full physics below)."""
+    first = _load(_pick(snaps_a, n_panels))
+    all_b = _load(snaps_b)
+    times_b = np.array([s.time for s in all_b])
+    second = [all_b[int(np.argmin(np.abs(times_b - s.time)))] for s in first]
+    lim = _limits(first + second)
+    fig, axes = plt.subplots(2, len(first), figsize=(3.0 * len(first), 6.2), squeeze=False)
+    for row, (snaps, title) in enumerate(zip((first, second), titles, strict=True)):
+        for ax, snap in zip(axes[row], snaps, strict=True):
+            _draw(ax, snap, lim)
+        axes[row, 0].set_ylabel(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def animation(snaps, path, title="", max_frames=40, fps=10):
     """Animated GIF of the particles over the run (at most ``max_frames`` frames)."""
     frames = _load(_pick(snaps, max_frames))
