@@ -96,3 +96,24 @@ def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
     assert new[0] == 1.0 and count == 2
     # too little mass in the kernel: h grows; too much: h shrinks (Newton: h - f / f')
     assert new[1] == pytest.approx(1.0 + 0.5 / 3.0) and new[2] == pytest.approx(1.0 - 1.0 / 3.0)
+
+
+def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):
+    # the Sod tube's first 150 steps (n_left = 200): the sweeps start from
+    # h + dt (h / d) div v; measured 2.0 sweeps a step against 2.3 from the
+    # last h (disc2d-full, N = 1e5: 2.2 against 4.1)
+    from toystar.validate import sod_config
+
+    def mean_sweeps(predict):
+        sim = Simulation(sod_config(200))
+        if not predict:
+            solve = sim._solve_h
+            monkeypatch.setattr(sim, "_solve_h", lambda p, dt=0.0: solve(p, 0.0))
+        counts = []
+        for _ in range(150):
+            sim.advance()
+            counts.append(sim.last_sweeps)
+        return np.mean(counts[5:])
+
+    with_prediction, without = mean_sweeps(True), mean_sweeps(False)
+    assert with_prediction < 0.95 * without

@@ -134,6 +134,7 @@ class Simulation:
         self.time = float(time)
         self.step_number = int(step)
         self.last_dt = 0.0  # the step that led to the current state
+        self.last_sweeps = 0  # density sweeps of the last adaptive-h solve
         self._first_dt = None
         extent = max(
             (
@@ -213,7 +214,7 @@ class Simulation:
             if self.evolves_u:
                 p.upred = np.add(p.u, lag * p.du, out=p.upred)
         if self.cfg.adaptive_h:
-            t = self._solve_h(p)
+            t = self._solve_h(p, dt=2.0 * lag)
             self.scheme.forces(t, p, self._work, self.cfg, adaptive=True, dt=2.0 * lag)
         else:
             t = self._traversal(p, self.cell_size(p))
@@ -240,14 +241,22 @@ class Simulation:
     H_TOLERANCE = 1e-4
     H_ITERATIONS = 50
 
-    def _solve_h(self, p):
+    def _solve_h(self, p, dt=0.0):
         """h_i = eta (m_i / rho_i)^(1/d) with the density, by Newton-Raphson
         sweeps of the density loop (:func:`toystar.sph.schemes.standard.newton_h`);
-        cells follow the largest h. Returns the traversal of the converged h."""
+        cells follow the largest h. Returns the traversal of the converged h.
+
+        The sweeps start from h predicted over the ``dt`` since the last
+        evaluation with that evaluation's div v: dh/dt = (h / d) div v (from
+        h ~ rho^(-1/d) and the continuity equation), the factor clipped to
+        [0.5, 2]. ``last_sweeps`` counts the sweeps taken."""
         n = p.n
+        if dt > 0.0 and p.divv is not None:
+            np.multiply(p.h, np.clip(1.0 + dt * p.divv / self.dim, 0.5, 2.0), out=p.h)
+            np.minimum(p.h, self.h_max, out=p.h)
         lo, hi, h_new = np.zeros(n), np.full(n, math.inf), np.empty(n)
         cell = 0.0
-        for _ in range(self.H_ITERATIONS):
+        for sweep in range(self.H_ITERATIONS):
             need = self.cutoff * float(p.h.max()) / self.reach
             if need > cell:
                 cell = need
@@ -261,6 +270,7 @@ class Simulation:
             unconverged = self.loops.scheme.newton_h(
                 p.h, p.mass, p.rho, self._work["drho_dh"], self.cfg.eta, self.H_TOLERANCE, self.h_max, lo, hi, h_new
             )
+            self.last_sweeps = sweep + 1
             if unconverged == 0:
                 return t
             p.h[:] = h_new
