@@ -74,15 +74,11 @@ def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
     the snapshot writer stores). Raises :class:`InitialConditionsError`
     naming the file, the dataset and the problem.
     """
+    from .snapshot import open_hdf5
+
     path = Path(path)
     where = str(path)
-    if not path.is_file():
-        raise InitialConditionsError(f"{where}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as err:
-        raise InitialConditionsError(f"{where}: not a readable HDF5 file ({err})") from None
-    with f:
+    with open_hdf5(path, InitialConditionsError) as f:
         if "PartType0" not in f:
             raise InitialConditionsError(f"{where}: no /PartType0 group (the gas particles)")
         pt = f["PartType0"]

@@ -246,16 +246,23 @@ def _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adi
         os.fsync(f.id.get_vfd_handle())
 
 
+def open_hdf5(path, error=None):
+    """Open an HDF5 file for reading; a missing or unreadable file raises
+    ``error`` (an exception class, default :class:`SnapshotError`) naming it."""
+    error = error or SnapshotError
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: no such file")
+    try:
+        return h5py.File(path, "r")
+    except OSError as err:
+        raise error(f"{path}: not a readable HDF5 file ({err})") from None
+
+
 def read_snapshot(path) -> Snapshot:
     """Read a toystar snapshot; raise :class:`SnapshotError` with the reason if it is not one."""
     path = Path(path)
-    if not path.is_file():
-        raise SnapshotError(f"{path}: no such file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as err:
-        raise SnapshotError(f"{path}: not a readable HDF5 file ({err})") from None
-    with f:
+    with open_hdf5(path) as f:
         for group in ("Header", "PartType0", "Toystar"):
             if group not in f:
                 raise SnapshotError(f"{path}: not a toystar snapshot (no /{group} group)")

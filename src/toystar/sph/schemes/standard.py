@@ -426,7 +426,7 @@ def forces(t, p, work, cfg, adaptive=False, dt=0.0):
         sch.balsara_factor(work["divv"], work["curl"], work["cs"], t.h, work["balsara"])
     beta_over_alpha = cfg.beta / cfg.alpha if cfg.alpha > 0 else 0.0
     alpha_u = 1.0 if cfg.conductivity else 0.0
-    cond_mode = 1 if cfg.resolved_gravity() > 0 else 0
+    cond_mode = 1 if cfg.conductivity and cfg.resolved_gravity() > 0 else 0  # (eq. 22 only when it matters)
     F = (
         p.vpred, work["pr"], p.rho, work["cs"], p.alpha, p.du, p.vsig, beta_over_alpha, work["balsara"], u,
         p.pressure, alpha_u, cond_mode,
