@@ -141,6 +141,48 @@ def plot(snapshot, out):
 
 
 @main.command()
+@click.argument("snapshot", type=click.Path(path_type=Path))
+@click.option("--field", default="rho", show_default=True, help="rho, pressure, u, speed, vx, vy, vz, h or body.")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
+@click.option(
+    "--project", "project", is_flag=False, flag_value="z", default=None, metavar="[x|y|z]",
+    help="3D: column (projected) render along this axis (default z).",
+)  # fmt: skip
+@click.option("--slice", "plane", default=None, metavar="AXIS=VALUE", help="3D: slice through a plane, e.g. z=0.0.")
+@click.option("--resolution", type=int, default=512, show_default=True, help="Pixels along the longer side.")
+@click.option("--extent", type=float, nargs=4, default=None, metavar="X0 X1 Y0 Y1", help="Region shown.")
+@click.option("--log/--linear", "log", default=False, help="Colour scale (default linear).")
+@click.option("--vmin", type=float, default=None, help="Bottom of the colour scale.")
+@click.option("--vmax", type=float, default=None, help="Top of the colour scale.")
+@click.option("--cmap", default="magma", show_default=True, help="A matplotlib colour map.")
+@click.option("--normalise/--no-normalise", default=None, help="Shepard-normalise (default: on for all but rho).")
+@click.option("--save-grid", type=click.Path(dir_okay=False, path_type=Path), help="Also write the grid (npz).")
+@_guarded
+def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, vmax, cmap, normalise, save_grid):
+    """Render a snapshot's field with the run's kernel: a 2D map, a 3D column
+    density (--project) or slice (--slice), a 1D profile."""
+    import matplotlib.pyplot as plt
+
+    from .io.snapshot import read_snapshot
+    from .plotting.maps import render_figure
+    from .rendering import render as render_field
+
+    if cmap not in plt.colormaps():
+        _fail(f"--cmap {cmap!r} is not a matplotlib colour map (e.g. magma, viridis, inferno)")
+    s = read_snapshot(snapshot)
+    try:
+        r = render_field(s, field, resolution, extent, project=project, slice=plane, normalise=normalise)
+    except ValueError as err:
+        _fail(str(err))
+    out = out or Path(snapshot).with_name(f"{Path(snapshot).stem}_{field}.png")
+    render_figure(r, out, str(snapshot), log=log, vmin=vmin, vmax=vmax, cmap=cmap)
+    click.echo(f"toystar: wrote {out}")
+    if save_grid:
+        r.save_npz(save_grid)
+        click.echo(f"toystar: wrote {save_grid}")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
 @click.option(

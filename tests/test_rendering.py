@@ -1,0 +1,197 @@
+"""SPH rendering (toystar.rendering): against uniform densities, mass
+conservation, brute-force sums and sarracen's renders of the same particles."""
+
+import math
+
+import numba
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy import integrate
+
+from conftest import make_config
+from toystar import rendering as R
+from toystar.cli import main
+from toystar.config import dumps_config
+from toystar.io.snapshot import Snapshot
+from toystar.kernels import KERNELS, get_kernel
+
+
+def snapshot(pos, mass, h, rho=None, dim=2, kernel="cubic", vel=None, body=None):
+    """A Snapshot of the given particles (rho: the lattice's own, given)."""
+    n = len(mass)
+    p = np.zeros((n, 3))
+    p[:, : pos.shape[1]] = pos
+    cfg = make_config(dim=dim, kernel=kernel)
+    return Snapshot(
+        time=0.0, step=0, dim=dim, pos=p, vel=np.zeros((n, 3)) if vel is None else vel, mass=np.asarray(mass, float),
+        ids=np.arange(1, n + 1), rho=np.ones(n) if rho is None else rho, pressure=np.ones(n), h=np.asarray(h, float),
+        body=np.zeros(n, dtype=np.int64) if body is None else body, acc=None, config_toml=dumps_config(cfg),
+    )  # fmt: skip
+
+
+def lattice(dim, n_side, spacing=1.0):
+    """A cubic lattice of n_side^dim points centred on the origin."""
+    axis = (np.arange(n_side) - 0.5 * (n_side - 1)) * spacing
+    grids = np.meshgrid(*([axis] * dim), indexing="ij")
+    return np.column_stack([g.ravel() for g in grids])
+
+
+def random_star(dim, n, rng, kernel="cubic"):
+    pos = rng.normal(0.0, 0.3, (n, dim))
+    h = 0.05 + 0.05 * rng.random(n)
+    return snapshot(pos, np.full(n, 2.0 / n), h, rho=0.5 + rng.random(n), dim=dim, kernel=kernel)
+
+
+def test_uniform_lattice_renders_to_its_density():
+    """Interior pixels of a uniform square lattice, h = 1.3 spacings: the
+    map equals m / spacing^2 within 0.5% (the SPH sum on a lattice), a 3D
+    column density equals m / spacing^2 times the thickness within 0.5%, and a
+    slice m / spacing^3."""
+    dx = 0.01
+    pos = lattice(2, 80, dx)
+    s = snapshot(pos, np.full(len(pos), 1e-4), np.full(len(pos), 1.3 * dx))
+    r = R.render(s, "rho", 200, extent=(-0.2, 0.2, -0.2, 0.2))
+    assert np.allclose(r.grid, 1e-4 / dx**2, rtol=5e-3)
+    pos3 = lattice(3, 30, dx)
+    s3 = snapshot(pos3, np.full(len(pos3), 1e-6), np.full(len(pos3), 1.3 * dx), dim=3)
+    col = R.render(s3, "rho", 100, extent=(-0.05, 0.05, -0.05, 0.05), project="z")
+    assert np.allclose(col.grid, 1e-6 / dx**2 * 30, rtol=5e-3)
+    sl = R.render(s3, "rho", 100, extent=(-0.05, 0.05, -0.05, 0.05), slice="z=0.0")
+    assert np.allclose(sl.grid, 1e-6 / dx**3, rtol=5e-3)
+
+
+@pytest.mark.parametrize("resolution", [8, 64, 400])
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_density_render_integrates_to_the_total_mass(dim, resolution, rng):
+    """The 2D map, the 3D column density and the 1D profile hold the particles'
+    mass to round-off while supports span fewer than EXACT_BELOW pixels
+    (pixels larger or smaller than h), and within 2e-6 (the midpoint rule)
+    when some span more (resolution 400)."""
+    s = random_star(dim, 3000, rng)
+    r = R.render(s, "rho", resolution, project="z" if dim == 3 else None)
+    assert r.integral() == pytest.approx(2.0, rel=1e-9 if resolution < 400 else 2e-6)
+
+
+def test_unconserved_render_is_the_plain_sph_sum(rng):
+    """conserve=False, pixels much smaller than h: equal to the brute-force
+    sum_j m_j W(|X - r_j|, h_j) at the pixel centres (1e-6, the table)."""
+    s = random_star(2, 200, rng)
+    r = R.render(s, "rho", 40, extent=(-0.4, 0.4, -0.3, 0.3), conserve=False)
+    ny, nx = r.grid.shape
+    x0, x1, y0, y1 = r.extent
+    xc = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    yc = y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny
+    X, Y = np.meshgrid(xc, yc)
+    kern = get_kernel("cubic")
+    d = np.hypot(X[..., None] - s.pos[:, 0], Y[..., None] - s.pos[:, 1])
+    brute = (s.mass * kern.w_numpy(d, s.h, 2)).sum(axis=-1)
+    assert np.abs(r.grid - brute).max() <= 1e-6 * brute.max()
+
+
+@pytest.mark.parametrize("name", [k for k, v in KERNELS.items() if v.support is not None])
+def test_column_kernel_is_the_line_integral_and_normalised(name):
+    """F(Q) against scipy's quad of the 3D kernel along a line (1e-9), and
+    int F d^2Q = 1 (1e-5)."""
+    kern = get_kernel(name)
+    rad = kern.support
+    for big_q in (0.0, 0.3, 0.99, 1.5, 2.2):
+        if big_q >= rad:
+            continue
+        z_max = math.sqrt(rad**2 - big_q**2)
+        knots = [math.sqrt(k**2 - big_q**2) for k in (1, 2) if big_q < k < rad]
+        ref = 2.0 * integrate.quad(
+            lambda z, b=big_q: kern.w_numpy(math.sqrt(b**2 + z * z), 1.0, 3), 0.0, z_max, points=knots or None,
+            epsabs=1e-15, epsrel=1e-13, limit=500,
+        )[0]  # fmt: skip
+        assert R.column_shape(kern, rad, big_q)[0] == pytest.approx(ref, rel=1e-9, abs=1e-12)
+    q = np.linspace(0.0, rad, 4001)
+    assert np.trapezoid(2 * math.pi * q * R.column_shape(kern, rad, q), q) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_shepard_normalised_constant_field_is_exact(rng):
+    """normalise: a constant field renders to the constant wherever a particle reaches."""
+    s = random_star(2, 2000, rng)
+    s.pressure = np.full(2000, 3.5)
+    r = R.render(s, "pressure", 100)
+    covered = r.grid != 0.0
+    assert covered.mean() > 0.3
+    assert np.allclose(r.grid[covered], 3.5, rtol=1e-12)
+
+
+def test_render_does_not_depend_on_the_thread_count(rng):
+    s = random_star(3, 5000, rng)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = R.render(s, "rho", 96, project="x").grid
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = R.render(s, "rho", 96, project="x").grid
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(one, many)
+
+
+def _sarracen_frame(s):
+    import pandas as pd
+    import sarracen
+
+    cols = {"x": s.pos[:, 0], "y": s.pos[:, 1], "m": s.mass, "h": s.h, "rho": s.rho}
+    if s.dim == 3:
+        cols["z"] = s.pos[:, 2]
+    return sarracen, sarracen.SarracenDataFrame(pd.DataFrame(cols), params={})
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_render_agrees_with_sarracen(dim, rng):
+    """sarracen (cubic spline, point sampling, no normalisation) on the same
+    particles and pixels: the maximum difference below 1e-4 of the peak (its
+    exact kernel against toystar's table, and toystar's mass conservation;
+    pixels 4-10x smaller than h)."""
+    s = random_star(dim, 4000, rng)
+    r = R.render(s, "rho", 160, project="z" if dim == 3 else None)
+    sarracen, sdf = _sarracen_frame(s)
+    x0, x1, y0, y1 = r.extent
+    ny, nx = r.grid.shape
+    kw = dict(x_pixels=nx, y_pixels=ny, xlim=(x0, x1), ylim=(y0, y1), normalize=False, backend="cpu")
+    if dim == 2:
+        theirs = sarracen.interpolate.interpolate_2d(sdf, "rho", **kw)
+    else:
+        theirs = sarracen.interpolate.interpolate_3d_proj(sdf, "rho", dens_weight=False, **kw)
+    assert theirs.shape == r.grid.shape
+    assert np.abs(theirs - r.grid).max() < 1e-4 * r.grid.max()
+
+
+def test_cli_render_writes_png_and_grid(tmp_path, rng):
+    from toystar.io.snapshot import write_snapshot
+    from toystar.particles import Particles
+
+    s = random_star(3, 500, rng)
+    p = Particles.create(s.pos, s.vel, s.mass, s.h, s.body)
+    p.rho, p.pressure = s.rho, s.pressure
+    from toystar.kernels import get_kernel as gk
+
+    k = gk("cubic")
+    path = tmp_path / "snap.h5"
+    write_snapshot(path, p, 0.0, 0, 3, s.config_toml, "cubic", k.support, k.swift_gamma[2], 2.0)
+    out, grid = tmp_path / "col.png", tmp_path / "col.npz"
+    res = CliRunner().invoke(
+        main, ["render", str(path), "--project", "--log", "--out", str(out), "--save-grid", str(grid)]
+    )
+    assert res.exit_code == 0, res.output
+    assert out.stat().st_size > 10_000
+    data = np.load(grid)
+    assert data["grid"].shape[1] == 512 and data["extent"].shape == (4,)
+    area = (data["extent"][1] - data["extent"][0]) * (data["extent"][3] - data["extent"][2]) / data["grid"].size
+    assert data["grid"].sum() * area == pytest.approx(s.mass.sum(), rel=2e-6)
+    for args, words in (
+        ([], "projection or a slice"),
+        (["--slice", "q=1"], "AXIS one of x, y, z"),
+        (["--slice", "z=abc"], "not a number"),
+        (["--project", "--field", "temperature"], "allowed: rho"),
+        (["--project", "--resolution", "0"], "positive"),
+        (["--project", "--cmap", "nope"], "colour map"),
+    ):
+        res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "x.png"), *args])
+        assert res.exit_code == 2 and words in res.output, (args, res.output)
+    assert not (tmp_path / "x.png").exists()
