@@ -183,6 +183,20 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
 
 
 @main.command()
+@click.argument("snapshot", type=click.Path(path_type=Path))
+@click.option("--to", "to", required=True, type=click.Choice(["csv", "splash"]), help="Format.")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write.")
+@_guarded
+def export(snapshot, to, out):
+    """Write a snapshot as CSV or in SPLASH's ascii format (splash -f ascii FILE)."""
+    from .exports import export as export_snapshot
+    from .io.snapshot import read_snapshot
+
+    path = export_snapshot(read_snapshot(snapshot), to, out)
+    click.echo(f"toystar: wrote {path}")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
 @click.option(

@@ -6,7 +6,9 @@ wrong types, NaN or inf and out-of-range values are refused with a
 :class:`ConfigError` that names the key, the value and what is allowed.
 """
 
+import copy
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -92,6 +94,29 @@ class RunConfig(BaseModel):
     initial_conditions: str | None = None  # an HDF5 file of particles replacing the bodies
 
     _ic: Any = PrivateAttr(default=None)  # the particles of initial_conditions, once read
+    _source: Any = PrivateAttr(default=None)  # the data as given (before defaults), for model_copy
+    _base: Any = PrivateAttr(default=None)  # the folder a relative initial_conditions is relative to
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _keep_source(cls, data, handler, info):
+        model = handler(data)
+        if isinstance(data, dict):
+            model._source = copy.deepcopy(data)
+            model._base = (info.context or {}).get("base")
+        return model
+
+    def model_copy(self, *, update=None, deep=False):
+        """A copy with ``update`` applied, validated like a run file (pydantic's
+        own model_copy skips validation). Keys of ``update`` are run-file keys,
+        or ``body[i].key`` for one body's key. The update applies to the
+        configuration as given, so derived defaults (gamma from n, ...) follow."""
+        if not update:
+            return super().model_copy(deep=deep)
+        data = copy.deepcopy(self._source) if self._source is not None else self.to_dict()
+        for key, value in update.items():
+            set_key(data, key, value)
+        return parse_config(data, "model_copy(update=...)", base=self._base)
 
     @field_validator("kernel", "integrator")
     @classmethod
@@ -504,6 +529,26 @@ def _format_validation(err: ValidationError, data: dict, source: str) -> str:
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
     return _format(source, key, e.get("input"), msg[0].lower() + msg[1:])
+
+
+_BODY_KEY = re.compile(r"^body\[(\d+)\]\.(\w+)$")
+
+
+def set_key(data: dict, key: str, value):
+    """Set run-file key ``key`` of ``data`` (a run-file dictionary, changed in
+    place) to ``value``; ``body[i].key`` sets key of the i-th [[body]] table.
+    Raises :class:`ConfigError` for a body index that does not exist."""
+    m = _BODY_KEY.match(key)
+    if m is None:
+        data[key] = copy.deepcopy(value)
+        return
+    i, sub = int(m.group(1)), m.group(2)
+    bodies = data.get("body")
+    if not isinstance(bodies, list) or i >= len(bodies):
+        count = len(bodies) if isinstance(bodies, list) else 0
+        raise ConfigError(f"{key}: there is no body {i} (the run file has {count} [[body]] tables, numbered from 0)")
+    bodies[i] = dict(bodies[i])
+    bodies[i][sub] = copy.deepcopy(value)
 
 
 def parse_config(data: dict, source: str = "run file", base=None, read_files=True) -> RunConfig:

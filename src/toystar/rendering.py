@@ -455,6 +455,7 @@ def render(
 
     Returns a :class:`Render`.
     """
+    snap = getattr(snap, "raw", snap)  # a toystar.Snapshot or the file-level record
     if field not in FIELDS:
         raise ValueError(f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}")
     if int(resolution) < 1:

@@ -1,0 +1,244 @@
+"""The Python API: the CLI's verbs as functions, and runs and snapshots as objects.
+
+::
+
+    import toystar
+    cfg = toystar.load_config("star.toml")           # or toystar.RunConfig(...)
+    cfg = cfg.model_copy(update={"steps": 100})      # validated like a run file
+    run = toystar.run(cfg, out="runs/star")          # out=None: in memory only
+    snap = toystar.load("runs/star/snapshots/snap_0010.h5")
+    snap.time, snap.dim, snap.config                 # the run configuration
+    snap.pos, snap.vel, snap.mass, snap.rho, snap.pressure, snap.h, snap.ids, snap.body
+    toystar.load_run("runs/star").diagnostics["total"]
+
+Arrays are in the stored (cell-sorted) order of the snapshot; ``ids`` maps
+them to particles. ``pos``, ``vel`` and ``acc`` are (N, dim) in the run's own
+coordinates (the snapshot's storage shift undone).
+"""
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .config import RunConfig, load_config, loads_config
+from .io.output import DIAGNOSTIC_COLUMNS, read_diagnostics, snapshot_paths
+from .io.snapshot import Snapshot as _RawSnapshot
+from .io.snapshot import read_snapshot
+
+
+class Snapshot:
+    """One snapshot: the particles at one time, and the run configuration.
+
+    Attributes: ``time``, ``step``, ``dim``, ``n``, ``path`` (None in memory),
+    ``config`` (a :class:`~toystar.config.RunConfig`), ``pos``, ``vel``,
+    ``acc`` (N, dim), ``mass``, ``rho``, ``pressure``, ``h``, ``u``, ``ids``,
+    ``body`` (N,), and ``extra``, the optional fields by name (du, alpha,
+    vsig, divv, dalpha). ``raw`` is the file-level record
+    (:class:`toystar.io.snapshot.Snapshot`, positions as (N, 3)).
+    """
+
+    def __init__(self, raw: _RawSnapshot):
+        self.raw = raw
+        self._config = None
+
+    time = property(lambda self: self.raw.time)
+    step = property(lambda self: self.raw.step)
+    dim = property(lambda self: self.raw.dim)
+    path = property(lambda self: self.raw.path)
+    mass = property(lambda self: self.raw.mass)
+    rho = property(lambda self: self.raw.rho)
+    pressure = property(lambda self: self.raw.pressure)
+    h = property(lambda self: self.raw.h)
+    u = property(lambda self: self.raw.u)
+    ids = property(lambda self: self.raw.ids)
+    body = property(lambda self: self.raw.body)
+    extra = property(lambda self: dict(self.raw.extra or {}))
+
+    @property
+    def n(self) -> int:
+        return int(len(self.raw.mass))
+
+    @property
+    def pos(self) -> np.ndarray:
+        return self.raw.pos[:, : self.dim]
+
+    @property
+    def vel(self) -> np.ndarray:
+        return self.raw.vel[:, : self.dim]
+
+    @property
+    def acc(self):
+        return None if self.raw.acc is None else self.raw.acc[:, : self.dim]
+
+    @property
+    def config(self) -> RunConfig:
+        """The run configuration stored in the snapshot."""
+        if self._config is None:
+            self._config = loads_config(
+                self.raw.config_toml, f"{self.path or 'snapshot'} run configuration", read_files=False
+            )
+        return self._config
+
+    def render(self, field="rho", resolution=512, **kwargs):
+        """:func:`toystar.rendering.render` of this snapshot."""
+        from .rendering import render
+
+        return render(self.raw, field, resolution, **kwargs)
+
+    def to_sarracen(self):
+        """:func:`toystar.exports.to_sarracen` of this snapshot."""
+        from .exports import to_sarracen
+
+        return to_sarracen(self)
+
+    def __repr__(self):
+        where = f" from {self.path}" if self.path else ""
+        return f"<toystar.Snapshot {self.dim}D, {self.n} particles, t = {self.time:g}, step {self.step}{where}>"
+
+
+def _raw(snap):
+    """The file-level record of a public or raw snapshot."""
+    return snap.raw if isinstance(snap, Snapshot) else snap
+
+
+def load(path) -> Snapshot:
+    """Read the snapshot at ``path`` (a :class:`~toystar.io.snapshot.SnapshotError` if it is not one)."""
+    return Snapshot(read_snapshot(path))
+
+
+class Diagnostics(dict):
+    """The diagnostics of a run as named columns (numpy arrays), one entry per
+    output: step, time, dt, kinetic, thermal, potential, total (energy), px,
+    py, pz (momentum), Lx, Ly, Lz (angular momentum)
+    (:data:`toystar.io.output.DIAGNOSTIC_COLUMNS`); also as attributes."""
+
+    @classmethod
+    def from_rows(cls, rows):
+        out = cls()
+        for c in DIAGNOSTIC_COLUMNS:
+            out[c] = np.array([r.get(c, 0.0) for r in rows], dtype=np.int64 if c == "step" else np.float64)
+        return out
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __repr__(self):
+        return f"<toystar.Diagnostics {len(self.get('step', []))} rows: {', '.join(self)}>"
+
+
+class Snapshots(Sequence):
+    """The snapshots of a run, read from disk when indexed (lazily), or held in memory."""
+
+    def __init__(self, paths=(), items=None):
+        self.paths = list(paths)
+        self._items = items
+
+    def __len__(self):
+        return len(self._items) if self._items is not None else len(self.paths)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        if self._items is not None:
+            return self._items[k]
+        return load(self.paths[k])
+
+    def __repr__(self):
+        return f"<toystar.Snapshots {len(self)}>"
+
+
+class Run:
+    """A run: ``config``, ``path`` (None in memory), ``diagnostics``
+    (:class:`Diagnostics`), ``snapshots`` (:class:`Snapshots`), ``final``
+    (the last snapshot); after :func:`run` also ``completed`` and
+    ``wall_seconds``."""
+
+    def __init__(self, config, path, diagnostics, snapshots, completed=True, wall_seconds=None):
+        self.config = config
+        self.path = path
+        self.diagnostics = diagnostics
+        self.snapshots = snapshots
+        self.completed = completed
+        self.wall_seconds = wall_seconds
+
+    @property
+    def final(self) -> Snapshot:
+        return self.snapshots[-1]
+
+    def __repr__(self):
+        where = str(self.path) if self.path else "in memory"
+        return f"<toystar.Run {where}: {len(self.snapshots)} snapshots>"
+
+
+def load_run(folder) -> Run:
+    """Open a run folder: its run.toml, diagnostics.csv and snapshots (read lazily)."""
+    from .runner import OutputError
+
+    folder = Path(folder)
+    run_file = folder / "run.toml"
+    if not run_file.is_file():
+        raise OutputError(f"{folder}: not a toystar run folder (no run.toml)")
+    cfg = loads_config(run_file.read_text(), str(run_file), read_files=False)
+    return Run(cfg, folder, Diagnostics.from_rows(read_diagnostics(folder)), Snapshots(snapshot_paths(folder)))
+
+
+class _MemoryWriter:
+    """``on_output`` of an in-memory run: snapshots and diagnostics kept in lists."""
+
+    def __init__(self, cfg):
+        from .config import dumps_config
+
+        self.toml = dumps_config(cfg)
+        self.snaps = []
+        self.rows = []
+
+    def __call__(self, sim):
+        p = sim.p
+        copy = lambda a: None if a is None else np.array(a)  # noqa: E731
+        gamma = sim.cfg.resolved_gamma()
+        u = copy(p.u) if p.u is not None else p.pressure / ((gamma - 1.0) * p.rho)
+        extra = {a: copy(getattr(p, a)) for a in ("du", "alpha", "vsig", "divv", "dalpha") if getattr(p, a) is not None}
+        raw = _RawSnapshot(
+            time=sim.time, step=sim.step_number, dim=sim.dim, pos=copy(p.pos), vel=copy(p.vel), mass=copy(p.mass),
+            ids=copy(p.ids), rho=copy(p.rho), pressure=copy(p.pressure), h=copy(p.h), body=copy(p.body),
+            acc=copy(p.acc), config_toml=self.toml, u=u, extra=extra,
+        )  # fmt: skip
+        self.snaps.append(Snapshot(raw))
+        self.rows = [r for r in self.rows if int(r["step"]) < sim.step_number]
+        self.rows.append(sim.diagnostics())
+
+
+def run(config, out=None, overwrite=False, progress=False, figures=False) -> Run:
+    """Run ``config`` (a :class:`~toystar.config.RunConfig` or a run file's
+    path) to its end, as ``toystar run`` does.
+
+    ``out``: the output folder (snapshots, diagnostics.csv, run.toml), or
+    None to keep the snapshots and diagnostics in memory only.
+    ``overwrite``: replace another run's outputs in ``out``. ``progress``: a
+    progress bar. ``figures``: the figures and animations of ``toystar run``
+    (with ``out``). Returns a :class:`Run`.
+    """
+    from .runner import execute, start_run
+    from .simulation import Simulation
+
+    cfg = config if isinstance(config, RunConfig) else load_config(config)
+    if out is None:
+        sim = Simulation(cfg)
+        writer = _MemoryWriter(cfg)
+        result = execute(sim, writer, "run", progress)
+        return Run(
+            cfg, None, Diagnostics.from_rows(writer.rows), Snapshots(items=writer.snaps), result["completed"],
+            result["wall_seconds"],
+        )  # fmt: skip
+    sim, result = start_run(cfg, out, overwrite=overwrite, progress=progress)
+    if figures:
+        from .plotting.figures import run_figures
+
+        run_figures(out, snapshot_paths(out), sim.cfg, sim.gravity, Path(out).name)
+    r = load_run(out)
+    r.completed, r.wall_seconds = result["completed"], result["wall_seconds"]
+    return r
