@@ -196,6 +196,43 @@ def export(snapshot, to, out):
     click.echo(f"toystar: wrote {path}")
 
 
+@main.command("show-config")
+@click.argument("run_file", type=click.Path(dir_okay=False, path_type=Path))
+@_guarded
+def show_config(run_file):
+    """Print RUN_FILE's resolved configuration (every key, defaults filled in)."""
+    from .config import dumps_config
+
+    cfg = load_config(run_file)
+    derived = {
+        "scheme": cfg.scheme,
+        "particles": cfg.n_particles,
+        "total mass": cfg.total_mass,
+        "h (starting, smallest)": cfg.resolved_h(),
+        "gravity g": cfg.resolved_gravity(),
+        "gamma": cfg.resolved_gamma(),
+    }
+    click.echo(f"# {run_file}, resolved by toystar {__version__}")
+    for key, value in derived.items():
+        click.echo(f"# {key}: {value:.10g}" if isinstance(value, float) else f"# {key}: {value}")
+    click.echo(dumps_config(cfg), nl=False)
+
+
+@main.command()
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write (default: print).")
+def reference(out):
+    """The run-file reference (every key, default and allowed values) as Markdown."""
+    from .io.output import atomic_write_text
+    from .reference import markdown
+
+    text = markdown()
+    if out is None:
+        click.echo(text, nl=False)
+    else:
+        atomic_write_text(out, text)
+        click.echo(f"toystar: wrote {out}")
+
+
 @main.command()
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")

@@ -37,16 +37,20 @@ class Body(BaseModel):
 
     model_config = _STRICT
 
-    n_particles: Annotated[int, Field(gt=0)]  # particles in this body
-    shape: Literal["ball", "box"] = "ball"  # a ball of radius around center, or the box lower..upper
-    lower: list[float] | None = None  # lower corner of a box, dim numbers
-    upper: list[float] | None = None  # upper corner of a box, dim numbers
-    lattice: Literal["random", "cubic", "hexagonal"] = "random"  # random points, or a lattice filling the shape
-    mass: Scale = 2.0  # total mass of the body (each particle mass / n_particles)
-    radius: Scale = 0.75  # radius of the initial ball (disc, segment)
-    center: list[float] | None = None  # centre, length dim; default the origin
-    velocity: list[float] | None = None  # bulk velocity, length dim; default zero
-    internal_energy: NonNegative | None = None  # u of every particle (eos = "adiabatic"); default isentropic
+    n_particles: Annotated[int, Field(gt=0)] = Field(description="particles in this body")
+    shape: Literal["ball", "box"] = Field("ball", description="a ball of radius around center, or the box lower..upper")
+    lower: list[float] | None = Field(None, description="lower corner of a box, dim numbers")
+    upper: list[float] | None = Field(None, description="upper corner of a box, dim numbers")
+    lattice: Literal["random", "cubic", "hexagonal"] = Field(
+        "random", description="random points, or a lattice filling the shape"
+    )
+    mass: Scale = Field(2.0, description="total mass of the body (each particle mass / n_particles)")
+    radius: Scale = Field(0.75, description="radius of the initial ball (disc, segment)")
+    center: list[float] | None = Field(None, description="centre, length dim; default the origin")
+    velocity: list[float] | None = Field(None, description="bulk velocity, length dim; default zero")
+    internal_energy: NonNegative | None = Field(
+        None, description='u of every particle (eos = "adiabatic"); default isentropic'
+    )
 
 
 class RunConfig(BaseModel):
@@ -54,44 +58,58 @@ class RunConfig(BaseModel):
 
     model_config = _STRICT
 
-    dim: Literal[1, 2, 3] = 2  # number of space dimensions
-    kernel: str = "cubic"  # a name in toystar.kernels.KERNELS
-    smoothing_length: Any = "report"  # a number, "report" (eq. 16), "adaptive" (h = eta (m / rho)^(1/d)) or "file"
-    eta: Annotated[float, Field(ge=0.5, le=5)] | None = (
-        None  # h / (m / rho)^(1/d) with "adaptive"; default the kernel's
+    dim: Literal[1, 2, 3] = Field(2, description="number of space dimensions")
+    kernel: str = Field("cubic", description="the SPH kernel W (report eqs. 4-5; docs/equations.md)")
+    smoothing_length: Any = Field(
+        "report", description='a number, "report" (eq. 16), "adaptive" (h = eta (m / rho)^(1/d)) or "file"'
     )
-    h_max: Positive | None = None  # cap of an adaptive h; default 10 times the largest starting h
-    dt: Any = 0.04  # fixed time step, or "courant" for the Courant and force conditions
-    steps: Annotated[int, Field(gt=0)] = 200  # number of time steps (fixed dt)
-    output_every: Annotated[int, Field(gt=0)] = 10  # steps between snapshots (fixed dt)
-    courant: Annotated[float, Field(gt=0, le=1)] = 0.3  # Courant number of dt = "courant"
-    t_end: Positive | None = None  # end time (dt = "courant")
-    output_interval: Positive | None = None  # time between snapshots (dt = "courant")
-    seed: Annotated[int, Field(ge=0)] = 42  # seed of the initial conditions
-    k: Scale = 0.1  # polytropic constant, P = k rho^(1 + 1/n)
-    n: Annotated[float, Field(ge=0.1, le=100)] = 1.0  # polytropic index
-    damping: NonNegative = 1.0  # eps of eq. (17)
-    eos: Literal["polytropic", "adiabatic"] = "polytropic"  # P = k rho^gamma, or (gamma - 1) rho u with u evolved
-    gamma: Annotated[float, Field(gt=1, le=10)] | None = None  # adiabatic index (eos = "adiabatic"); default 1 + 1/n
-    viscosity: Literal["none", "monaghan"] = "none"  # artificial viscosity (Monaghan 1997)
-    alpha: Annotated[float, Field(ge=0, le=10)] = 1.0  # linear viscosity coefficient
-    beta: Annotated[float, Field(ge=0, le=20)] | None = None  # quadratic viscosity coefficient; default 2 alpha
-    viscosity_switch: Literal["none", "morris_monaghan", "cullen_dehnen"] = "none"  # per-particle alpha
-    alpha_min: Annotated[float, Field(ge=0, le=10)] | None = (
-        None  # floor of a switch's alpha; default 0.1 (morris_monaghan), 0 (cullen_dehnen)
+    eta: Annotated[float, Field(ge=0.5, le=5)] | None = Field(
+        None, description='h / (m / rho)^(1/d) with "adaptive"; default the kernel\'s'
     )
-    alpha_max: Annotated[float, Field(ge=0, le=10)] | None = None  # top and start of a switch's alpha (default alpha)
-    balsara: bool = False  # multiply the viscosity by the Balsara (1995) shear limiter
-    conductivity: bool = False  # artificial conductivity (Price 2008), eos = "adiabatic"
-    gravity: Any = "equilibrium"  # g of eq. (17), or "equilibrium" for eq. (22)
-    neighbours: Literal["cells", "all_pairs"] = "cells"  # pair search
-    gaussian_cutoff: Annotated[float, Field(gt=0)] = 3.0  # Gaussian truncation radius / h (cells only)
-    integrator: str = "leapfrog"  # a name in toystar.integrators.INTEGRATORS
-    threads: Annotated[int, Field(ge=0)] = 0  # threads of the compiled loops, 0 = all cores
-    allow_overlap: bool = False  # allow bodies whose initial balls overlap
-    description: str = ""  # free text stored with the outputs
-    body: Annotated[list[Body], Field(min_length=1)] | None = None  # the stars, [[body]] tables
-    initial_conditions: str | None = None  # an HDF5 file of particles replacing the bodies
+    h_max: Positive | None = Field(None, description="cap of an adaptive h; default 10 times the largest starting h")
+    dt: Any = Field(0.04, description='fixed time step, or "courant" for the Courant and force conditions')
+    steps: Annotated[int, Field(gt=0)] = Field(200, description="number of time steps (fixed dt)")
+    output_every: Annotated[int, Field(gt=0)] = Field(10, description="steps between snapshots (fixed dt)")
+    courant: Annotated[float, Field(gt=0, le=1)] = Field(0.3, description='Courant number of dt = "courant"')
+    t_end: Positive | None = Field(None, description='end time (dt = "courant")')
+    output_interval: Positive | None = Field(None, description='time between snapshots (dt = "courant")')
+    seed: Annotated[int, Field(ge=0)] = Field(42, description="seed of the initial conditions")
+    k: Scale = Field(0.1, description="polytropic constant, P = k rho^(1 + 1/n)")
+    n: Annotated[float, Field(ge=0.1, le=100)] = Field(1.0, description="polytropic index")
+    damping: NonNegative = Field(1.0, description="eps of eq. (17)")
+    eos: Literal["polytropic", "adiabatic"] = Field(
+        "polytropic", description="P = k rho^gamma, or (gamma - 1) rho u with u evolved"
+    )
+    gamma: Annotated[float, Field(gt=1, le=10)] | None = Field(
+        None, description='adiabatic index (eos = "adiabatic"); default 1 + 1/n'
+    )
+    viscosity: Literal["none", "monaghan"] = Field("none", description="artificial viscosity (Monaghan 1997)")
+    alpha: Annotated[float, Field(ge=0, le=10)] = Field(1.0, description="linear viscosity coefficient")
+    beta: Annotated[float, Field(ge=0, le=20)] | None = Field(
+        None, description="quadratic viscosity coefficient; default 2 alpha"
+    )
+    viscosity_switch: Literal["none", "morris_monaghan", "cullen_dehnen"] = Field(
+        "none", description="per-particle alpha"
+    )
+    alpha_min: Annotated[float, Field(ge=0, le=10)] | None = Field(
+        None, description="floor of a switch's alpha; default 0.1 (morris_monaghan), 0 (cullen_dehnen)"
+    )
+    alpha_max: Annotated[float, Field(ge=0, le=10)] | None = Field(
+        None, description="top and start of a switch's alpha (default alpha)"
+    )
+    balsara: bool = Field(False, description="multiply the viscosity by the Balsara (1995) shear limiter")
+    conductivity: bool = Field(False, description='artificial conductivity (Price 2008), eos = "adiabatic"')
+    gravity: Any = Field("equilibrium", description='g of eq. (17), or "equilibrium" for eq. (22)')
+    neighbours: Literal["cells", "all_pairs"] = Field("cells", description="pair search")
+    gaussian_cutoff: Annotated[float, Field(gt=0)] = Field(
+        3.0, description="Gaussian truncation radius / h (cells only)"
+    )
+    integrator: str = Field("leapfrog", description="the time integrator (leapfrog kick-drift-kick, report eqs. 12-14)")
+    threads: Annotated[int, Field(ge=0)] = Field(0, description="threads of the compiled loops, 0 = all cores")
+    allow_overlap: bool = Field(False, description="allow bodies whose initial balls overlap")
+    description: str = Field("", description="free text stored with the outputs")
+    body: Annotated[list[Body], Field(min_length=1)] | None = Field(None, description="the stars, [[body]] tables")
+    initial_conditions: str | None = Field(None, description="an HDF5 file of particles replacing the bodies")
 
     _ic: Any = PrivateAttr(default=None)  # the particles of initial_conditions, once read
     _source: Any = PrivateAttr(default=None)  # the data as given (before defaults), for model_copy
