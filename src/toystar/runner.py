@@ -77,30 +77,119 @@ def catch_signals(flag):
             signal.signal(sig, h)
 
 
-def _progress_bar(sim, desc, enabled):
-    """A bar over steps, or over simulated time for a time-bounded run."""
-    from tqdm import tqdm
+class Progress:
+    """The progress bar of a run (tqdm): steps, or simulated time for a
+    time-bounded run, with the steps per second, the simulated time and the
+    time left. ``update(x)`` is told of each step (x = 1, or the step's dt);
+    the postfix is refreshed at most every ``interval`` seconds."""
 
-    disable = None if enabled else True
-    if sim.cfg.timed:
-        fmt = "{l_bar}{bar}| t = {n:.4g}/{total:.4g} [{elapsed}<{remaining}, {rate_fmt}]"
-        return tqdm(
-            total=sim.cfg.t_end, initial=sim.time, desc=desc, unit="t", disable=disable, leave=False, bar_format=fmt
-        )
-    return tqdm(total=sim.cfg.steps, initial=sim.step_number, desc=desc, unit="step", disable=disable, leave=False)
+    def __init__(self, sim, desc, enabled, interval=0.25, file=None):
+        from tqdm import tqdm
+
+        self.sim = sim
+        self.interval = interval
+        self.steps = 0
+        self.t0 = time.perf_counter()
+        self.shown = self.t0
+        disable = (None if file is None else False) if enabled else True
+        kw = {"file": file} if file is not None else {}
+        if sim.cfg.timed:
+            fmt = "{l_bar}{bar}| t {n:.4g}/{total:.4g} [{elapsed}<{remaining}{postfix}]"
+            self.bar = tqdm(
+                total=sim.cfg.t_end, initial=sim.time, desc=desc, disable=disable, leave=False, bar_format=fmt, **kw
+            )
+        else:
+            fmt = "{l_bar}{bar}| {n_fmt}/{total_fmt} steps [{elapsed}<{remaining}{postfix}]"
+            self.bar = tqdm(
+                total=sim.cfg.steps,
+                initial=sim.step_number,
+                desc=desc,
+                disable=disable,
+                leave=False,
+                bar_format=fmt,
+                **kw,
+            )
+
+    def update(self, x):
+        self.steps += 1
+        self.bar.update(x)
+        now = time.perf_counter()
+        if now - self.shown >= self.interval:
+            self.shown = now
+            rate = self.steps / max(now - self.t0, 1e-9)
+            self.bar.set_postfix_str(f"{rate:.3g} steps/s, t = {self.sim.time:.4g}", refresh=False)
+
+    def line(self):
+        """The bar as it reads now."""
+        return self.bar.format_meter(**self.bar.format_dict)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.bar.close()
 
 
-def execute(sim, writer, desc="run", progress=True):
-    """Run ``sim`` with ``writer``, a progress bar and signal handling.
+def _versions():
+    import platform
 
-    Returns a dict with ``completed`` (bool), ``wall_seconds`` and
-    ``signal`` (the signal number that stopped the run, or None).
+    import numba
+    import numpy
+
+    from . import __version__
+
+    py = platform.python_version()
+    return f"toystar {__version__}, python {py}, numpy {numpy.__version__}, numba {numba.__version__}"
+
+
+def log_line(folder, text):
+    """Append a time-stamped line to ``folder/run.log`` (what ran, with which
+    versions and threads, and how long it took); a log that cannot be
+    written does not stop the run."""
+    import datetime
+
+    if folder is None:
+        return
+    stamp = datetime.datetime.now().isoformat(timespec="seconds")
+    try:
+        with open(Path(folder) / "run.log", "a") as f:
+            f.write(f"{stamp} {text}\n")
+    except OSError:
+        pass
+
+
+def execute(sim, writer, desc="run", progress=True, folder=None):
+    """Run ``sim`` with ``writer``, a progress bar and signal handling;
+    ``folder`` gets the run.log lines (start: command, versions, threads,
+    particles; end: steps, wall time, steps per second).
+
+    Returns a dict with ``completed`` (bool), ``wall_seconds``, ``steps``
+    (taken in this call) and ``signal`` (the signal number that stopped the
+    run, or None).
     """
+    import numba
+
     flag = StopFlag()
+    step0 = sim.step_number
+    command = " ".join(sys.argv) if sys.argv and sys.argv[0] else "(python)"
+    log_line(
+        folder,
+        f"{desc}: {command} | {_versions()} | {numba.get_num_threads()} threads | {sim.p.n} particles, "
+        f"{sim.dim}D, scheme {sim.scheme_name}, kernel {sim.kernel.name} | from step {step0}, t = {sim.time:.6g}",
+    )
     t0 = time.perf_counter()
-    with catch_signals(flag), _progress_bar(sim, desc, progress) as bar:
+    with catch_signals(flag), Progress(sim, desc, progress) as bar:
         completed = sim.run(on_output=writer, progress=bar.update, should_stop=flag)
-    return {"completed": completed, "wall_seconds": time.perf_counter() - t0, "signal": flag.signal}
+    wall = time.perf_counter() - t0
+    steps = sim.step_number - step0
+    state = "completed" if completed else f"stopped by signal {flag.signal}"
+    log_line(
+        folder,
+        f"{desc}: {state} at step {sim.step_number}, t = {sim.time:.6g}: {steps} steps in {wall:.3f} s "
+        f"({steps / max(wall, 1e-9):.4g} steps/s, {1e3 * wall / max(steps, 1):.4g} ms/step, "
+        f"first force evaluation {sim.setup_seconds:.3f} s)",
+    )
+    return {"completed": completed, "wall_seconds": wall, "steps": steps, "signal": flag.signal}
 
 
 def start_run(cfg, out, overwrite=False, progress=True, desc="run"):
@@ -108,7 +197,7 @@ def start_run(cfg, out, overwrite=False, progress=True, desc="run"):
     out = prepare_folder(out, overwrite)
     sim = Simulation(cfg)
     writer = RunWriter(out, cfg)
-    return sim, execute(sim, writer, desc, progress)
+    return sim, execute(sim, writer, desc, progress, folder=out)
 
 
 def last_snapshot(folder):
@@ -141,7 +230,7 @@ def restart_run(folder, progress=True):
     sim = Simulation(cfg, particles=p, time=snap.time, step=snap.step, resume=True)
     rows = [r for r in read_diagnostics(folder) if r["step"] <= snap.step]
     writer = RunWriter(folder, cfg, rows=rows)
-    return sim, execute(sim, writer, "restart", progress)
+    return sim, execute(sim, writer, "restart", progress, folder=folder)
 
 
 def report_stop(result, folder, out=sys.stderr):

@@ -10,6 +10,7 @@ and one step is the chosen integrator around it. Outputs are handed to an
 """
 
 import math
+import time as _time
 
 import numpy as np
 
@@ -108,6 +109,7 @@ class Simulation:
         self._axyz = [np.empty(self.p.n) for _ in range(3)] if self.pair_once else None
         self.scheme_name = cfg.scheme
         self.scheme = SCHEMES[self.scheme_name]
+        t_setup = _time.perf_counter()
         self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h)
         self._work = self.scheme.work_arrays(self.p.n)
         self.evolves_u = cfg.eos == "adiabatic"
@@ -154,6 +156,9 @@ class Simulation:
                 u0 = eos.isentropic_internal_energy(self.p.rho, cfg.k, cfg.resolved_gamma())
                 self.p.u[:] = np.where(self._isentropic[self.p.body], u0, self.p.u)
                 self.accelerate(self.p)
+        #: seconds of the set-up: compiling the loops (or loading them from
+        #: numba's cache) and the first force evaluation
+        self.setup_seconds = _time.perf_counter() - t_setup
 
     def _standard_arrays(self, fresh):
         """The standard scheme's per-particle arrays (:class:`~toystar.particles.Particles`)."""
