@@ -50,7 +50,7 @@ def test_run_writes_snapshots_diagnostics_and_figures(small_run):
     assert [read_snapshot(s).step for s in snaps] == [0, 5, 10, 15, 20]
     rows = read_diagnostics(out)
     assert [r["step"] for r in rows] == [0, 5, 10, 15, 20]
-    for name in ("particles.png", "animation.gif", "density_profile.png"):
+    for name in ("particles.png", "animation.gif", "movie.mp4", "density_profile.png"):
         assert (out / "figures" / name).stat().st_size > 1000
     assert (out / "run.toml").exists()
 
@@ -168,5 +168,5 @@ def test_run_in_1d_and_3d_writes_snapshots_and_figures(tmp_path, dim, center):
     snap = read_snapshot(snapshot_paths(out)[-1])
     assert snap.dim == dim and snap.step == 10
     assert np.all(snap.pos[:, dim:] == 0.0) and np.isfinite(snap.rho).all()
-    for name in ("particles.png", "animation.gif", "density_profile.png"):
+    for name in ("particles.png", "animation.gif", "movie.mp4", "density_profile.png"):
         assert (out / "figures" / name).stat().st_size > 1000

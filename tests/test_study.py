@@ -41,6 +41,7 @@ def test_each_run_has_its_figures(study):
         figs = study / f"run{i}" / "figures"
         assert (figs / "particles.png").stat().st_size > 5000
         assert (figs / "animation.gif").stat().st_size > 5000
+        assert (figs / "movie.mp4").stat().st_size > 5000
     for i in (4, 5):
         assert (study / f"run{i}" / "figures" / "density_profile.png").exists()
     assert (study / "figure4.png").stat().st_size > 5000

@@ -234,6 +234,44 @@ def reference(out):
 
 
 @main.command()
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path), help=".mp4 or .gif")
+@click.option(
+    "--render", "field", default=None, help="Render this field (rho, pressure, u, speed, ...); default particles."
+)
+@click.option(
+    "--project", "project", is_flag=False, flag_value="z", default=None, metavar="[x|y|z]",
+    help="3D: column render along this axis (the default for 3D renders, along z).",
+)  # fmt: skip
+@click.option("--slice", "plane", default=None, metavar="AXIS=VALUE", help="3D: slice through a plane, e.g. z=0.0.")
+@click.option("--log/--linear", "log", default=False, help="Colour scale of a render (default linear).")
+@click.option("--fps", type=int, default=None, help="Frames per second (default: about 6 s of movie, 5-30 fps).")
+@click.option("--size", default="1280x720", show_default=True, help="Frame size WIDTHxHEIGHT in pixels (even).")
+@_guarded
+def animate(run_dir, out, field, project, plane, log, fps, size):
+    """A movie of a run, one frame per snapshot: MP4 (H.264) or GIF."""
+    from .io.output import snapshot_paths
+    from .plotting.movie import write_movie
+
+    try:
+        w, h = (int(v) for v in size.lower().split("x"))
+    except ValueError:
+        _fail(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
+    if not Path(run_dir).is_dir():
+        _fail(f"{run_dir}: no such run folder")
+    if fps is not None and fps < 1:
+        _fail(f"--fps {fps}: must be at least 1")
+    try:
+        path, frames, rate = write_movie(
+            snapshot_paths(run_dir), out, field=field, project=project, plane=plane, log=log, fps=fps, size=(w, h),
+            title=Path(run_dir).name,
+        )  # fmt: skip
+    except ValueError as err:
+        _fail(str(err))
+    click.echo(f"toystar: wrote {path} ({frames} frames at {rate} fps, {w}x{h})")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
 @click.option(

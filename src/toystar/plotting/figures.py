@@ -8,7 +8,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from ..analysis import radii_from_centre  # noqa: E402
 from ..exact.polytrope import density_profile  # noqa: E402
@@ -98,29 +97,6 @@ def comparison(snaps_a, snaps_b, path, titles=("a", "b"), n_panels=4):
     plt.close(fig)
 
 
-def animation(snaps, path, title="", max_frames=40, fps=10):
-    """Animated GIF of the particles over the run (at most ``max_frames`` frames)."""
-    frames = _load(_pick(snaps, max_frames))
-    lim = _limits(frames)
-    fig, ax = plt.subplots(figsize=(3.6, 3.6))
-    ylim = 1.1 * max(float(s.rho.max()) for s in frames)
-    art = _draw(ax, frames[0], lim, ylim)
-    ax.set_xlabel(title, fontsize=7)
-    fig.tight_layout()
-
-    def update(i):
-        snap = frames[i]
-        art.set_offsets(_xy(snap))
-        if int(snap.body.max()) == 0:
-            art.set_array(snap.rho)
-        ax.set_title(f"step {snap.step}, t = {snap.time:.2f}", fontsize=9)
-        return (art,)
-
-    anim = FuncAnimation(fig, update, frames=len(frames), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=60)
-    plt.close(fig)
-
-
 def density_profile_plot(snap, g, R, k, n, path, title="", ax=None):
     """Density against radius with the exact profile of eq. (20) (report Figure 4)."""
     own = ax is None
@@ -158,9 +134,15 @@ def run_figures(folder, snaps, cfg, g, name):
     out = Path(folder, "figures")
     out.mkdir(parents=True, exist_ok=True)
     title = f"{name}: {cfg.description}" if cfg.description else name
-    written = [out / "particles.png", out / "animation.gif"]
+    from .movie import write_movie
+
+    written = [out / "particles.png", out / "animation.gif", out / "movie.mp4"]
     particle_panels(snaps, written[0], title)
-    animation(snaps, written[1], name)
+    paths = [s if isinstance(s, (str, Path)) else s.path for s in snaps]
+    # the GIF: particles, 720 x 720, at most 100 frames; the MP4: the density rendered with the
+    # run's kernel (1D: the particles), 1280 x 720, every snapshot
+    write_movie(_pick(paths, 100), written[1], size=(720, 720), title=name)
+    write_movie(paths, written[2], field="rho" if cfg.dim >= 2 else None, title=name)
     if len(cfg.body) == 1 and cfg.gravity == "equilibrium":
         written.append(out / "density_profile.png")
         density_profile_plot(_load(snaps[-1:])[0], g, cfg.body[0].radius, cfg.k, cfg.n, written[-1], name)

@@ -1,0 +1,103 @@
+"""Movies (toystar animate): one frame per snapshot, a fixed colour scale, MP4 and GIF."""
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+from toystar.cli import main
+from toystar.io.output import snapshot_paths
+from toystar.plotting import movie
+
+RUN = """
+dim = {dim}
+smoothing_length = "adaptive"
+dt = 0.01
+steps = 12
+output_every = 2
+damping = 0.0
+gravity = 0.0
+viscosity = "monaghan"
+eos = "adiabatic"
+[[body]]
+n_particles = 150
+mass = 1.0
+radius = 0.4
+center = {left}
+velocity = {right_v}
+[[body]]
+n_particles = 150
+mass = 1.0
+radius = 0.4
+center = {right}
+velocity = {left_v}
+"""
+
+
+def _run(tmp_path, dim):
+    zeros = [0.0] * (dim - 1)
+    text = RUN.format(dim=dim, left=[-0.5, *zeros], right=[0.5, *zeros], right_v=[2.0, *zeros], left_v=[-2.0, *zeros])
+    (tmp_path / "c.toml").write_text(text)
+    out = tmp_path / f"run{dim}"
+    res = CliRunner().invoke(main, ["run", str(tmp_path / "c.toml"), "--out", str(out), "--quiet", "--no-figures"])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+@pytest.fixture(scope="module")
+def run2d(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("movie"), 2)
+
+
+def test_mp4_has_one_frame_per_snapshot_at_720p(run2d, tmp_path):
+    out = tmp_path / "m.mp4"
+    res = CliRunner().invoke(main, ["animate", str(run2d), "--out", str(out), "--render", "rho"])
+    assert res.exit_code == 0, res.output
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    frames = list(reader)
+    assert meta["codec"] == "h264" and min(meta["size"]) >= 720
+    assert len(frames) == len(snapshot_paths(run2d)) == 7
+
+
+def test_colour_scale_and_axes_are_fixed_over_the_run(run2d, tmp_path, monkeypatch):
+    """The colour bar and the axes (everything outside the image and the
+    title) are the same pixels in every frame; the image itself changes."""
+    frames = []
+    monkeypatch.setattr(movie._Writer, "add", lambda self, rgb: frames.append(rgb.copy()))
+    monkeypatch.setattr(movie._Writer, "close", lambda self: None)
+    movie.write_movie(snapshot_paths(run2d), tmp_path / "x.mp4", field="rho", size=(640, 360))
+    assert len(frames) == 7
+    bar = (slice(36, 324), slice(int(0.86 * 640), int(0.92 * 640)))  # the colour bar and its ticks
+    for f in frames[1:]:
+        assert np.array_equal(f[bar], frames[0][bar])
+    image = (slice(60, 300), slice(60, 500))
+    assert not np.array_equal(frames[0][image], frames[-1][image])
+
+
+def test_gif_of_particles_and_of_a_3d_column(tmp_path):
+    out3 = _run(tmp_path, 3)
+    gif = tmp_path / "p.gif"
+    res = CliRunner().invoke(main, ["animate", str(out3), "--out", str(gif), "--size", "720x720"])
+    assert res.exit_code == 0, res.output
+    im = Image.open(gif)
+    assert im.size == (720, 720) and im.n_frames == 7
+    col = tmp_path / "col.mp4"
+    res = CliRunner().invoke(main, ["animate", str(out3), "--out", str(col), "--render", "rho", "--log"])
+    assert res.exit_code == 0 and "7 frames" in res.output, res.output
+
+
+def test_bad_movie_requests_are_refused(run2d, tmp_path):
+    for args, words in (
+        (["--out", str(tmp_path / "m.avi")], ".mp4 or .gif"),
+        (["--out", str(tmp_path / "m.mp4"), "--size", "big"], "WIDTHxHEIGHT"),
+        (["--out", str(tmp_path / "m.mp4"), "--size", "641x360"], "even"),
+        (["--out", str(tmp_path / "m.mp4"), "--render", "colour"], "allowed: rho"),
+        (["--out", str(tmp_path / "m.mp4"), "--fps", "0"], "at least 1"),
+    ):
+        res = CliRunner().invoke(main, ["animate", str(run2d), *args])
+        assert res.exit_code == 2 and words in res.output, (args, res.output)
+    res = CliRunner().invoke(main, ["animate", str(tmp_path / "nothing"), "--out", str(tmp_path / "m.mp4")])
+    assert res.exit_code == 2 and "no such run folder" in res.output
+    assert not list(tmp_path.glob("*.mp4")) and not list(tmp_path.glob(".*tmp*"))
