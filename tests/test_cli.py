@@ -170,3 +170,20 @@ def test_run_in_1d_and_3d_writes_snapshots_and_figures(tmp_path, dim, center):
     assert np.all(snap.pos[:, dim:] == 0.0) and np.isfinite(snap.rho).all()
     for name in ("particles.png", "animation.gif", "movie.mp4", "density_profile.png"):
         assert (out / "figures" / name).stat().st_size > 1000
+
+
+def test_run_page_loads_in_a_browser(small_run, tmp_path):
+    """toystar run writes index.html (toystar report rewrites it): the
+    diagnostics, the run file, the figures and the movie, all loading."""
+    from browser import open_page
+
+    _, out = small_run
+    (out / "index.html").unlink()
+    toystar("report", out)
+    text = (out / "index.html").read_text()
+    assert "run.toml" in text and "kinetic" in text and "figures/movie.mp4" in text
+    images, videos, failed = open_page(out / "index.html", tmp_path / "run.png")
+    assert failed == [] and len(images) >= 3 and all(images.values())
+    assert len(videos) == 1 and videos[0]["width"] == 1280
+    res = toystar("report", tmp_path / "nothing", check=False)
+    assert res.returncode == 2 and "no such folder" in res.stderr

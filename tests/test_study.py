@@ -108,3 +108,20 @@ def test_seed_plus_pairs_report_physics_with_full_physics(tmp_path):
         start_run(short_b, tmp_path / b, progress=False)
         comparison(snapshot_paths(tmp_path / a), snapshot_paths(tmp_path / b), tmp_path / f"{a}.png", (a, b))
         assert (tmp_path / f"{a}.png").stat().st_size > 5000
+
+
+def test_study_page_loads_in_a_browser(study, tmp_path):
+    """toystar study writes index.html; headless Chromium loads every image
+    and every movie of it with no failed request, and nothing leaves the folder."""
+    from browser import open_page
+
+    page = study / "index.html"
+    text = page.read_text()
+    assert "http://" not in text and "https://" not in text  # self-contained
+    images, videos, failed = open_page(page, tmp_path / "study.png")
+    assert failed == []
+    assert len(images) >= 15 and all(images.values()), images
+    assert len(videos) == 7 and all(v["duration"] > 3.0 and v["width"] >= 1280 for v in videos), videos
+    assert (tmp_path / "study.png").stat().st_size > 10_000
+    for r in json.loads((study / "summary.json").read_text())["runs"]:
+        assert f'id="{r["name"]}"' in text and f"{r['name']}/figures/movie.mp4" in text

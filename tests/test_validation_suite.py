@@ -21,6 +21,16 @@ def test_suite_writes_json_table_and_figure(tmp_path):
     assert (tmp_path / doc["cases"][0]["plot"]).stat().st_size > 1000
     table = (tmp_path / "validation.md").read_text()
     assert "| leapfrog energy error" in table and "| yes |" in table
+    # the page: the case with its tolerance, and its figure, loaded by a browser
+    from toystar.report import validation_report
+
+    page = validation_report(tmp_path)
+    text = page.read_text()
+    assert "leapfrog energy error" in text and "1 of 1 cases pass" in text
+    from browser import open_page
+
+    images, videos, failed = open_page(page, tmp_path / "validation_page.png")
+    assert failed == [] and images == {doc["cases"][0]["plot"]: True}
 
 
 def test_table_marks_failures():

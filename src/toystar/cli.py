@@ -76,8 +76,10 @@ def run(run_file, out, restart, overwrite, no_figures, quiet):
     if not no_figures:
         from .io.output import snapshot_paths
         from .plotting.figures import run_figures
+        from .report import run_report
 
         run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
+        run_report(folder)
     click.echo(f"toystar: {sim.p.n} particles, {sim.step_number} steps in {result['wall_seconds']:.2f} s -> {folder}")
 
 
@@ -272,6 +274,18 @@ def animate(run_dir, out, field, project, plane, log, fps, size):
 
 
 @main.command()
+@click.argument("folder", type=click.Path(file_okay=False, path_type=Path))
+@_guarded
+def report(folder):
+    """Write FOLDER/index.html: the page of a run, a study or a validation folder."""
+    from .report import report as write_report
+
+    if not Path(folder).is_dir():
+        _fail(f"{folder}: no such folder")
+    click.echo(f"toystar: wrote {write_report(folder)}")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
 @click.option(
@@ -295,7 +309,10 @@ def validate(quick, as_json, out, groups):
 
         click.echo(json.dumps([c.as_dict() for c in cases], default=_json_default))
     elif out is not None:
-        click.echo(f"toystar: wrote {out / 'validation.json'} and {out / 'validation.md'}")
+        from .report import validation_report
+
+        validation_report(out)
+        click.echo(f"toystar: wrote {out / 'validation.json'}, {out / 'validation.md'} and {out / 'index.html'}")
     sys.exit(0 if ok else 1)
 
 

@@ -87,4 +87,8 @@ def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=
         "simulation_seconds": round(float(np.sum([r["wall_seconds"] for r in runs])), 3),
     }
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    if make_figures:
+        from .report import study_report
+
+        study_report(out)
     return summary
