@@ -25,6 +25,7 @@ _API = {
     "render": ("rendering", "render"),
     "export": ("exports", "export"),
     "to_sarracen": ("exports", "to_sarracen"),
+    "to_yt": ("exports", "to_yt"),
     "write_initial_conditions": ("io.initial", "write_initial_conditions"),
 }
 __all__ = sorted(_API)

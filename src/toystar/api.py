@@ -92,6 +92,12 @@ class Snapshot:
 
         return to_sarracen(self)
 
+    def to_yt(self):
+        """:func:`toystar.exports.to_yt` of this snapshot (3D)."""
+        from .exports import to_yt
+
+        return to_yt(self)
+
     def __repr__(self):
         where = f" from {self.path}" if self.path else ""
         return f"<toystar.Snapshot {self.dim}D, {self.n} particles, t = {self.time:g}, step {self.step}{where}>"

@@ -173,3 +173,64 @@ def export(snap, to, out=None):
         out = Path(raw.path).with_suffix(suffix)
     write(raw, out)
     return Path(out)
+
+
+#: toystar kernel -> (yt's kernel name, yt's smoothing length / toystar's h):
+#: yt's kernels are written on q = r / H with H the support radius
+YT_KERNELS = {
+    "cubic": ("cubic", 2.0),
+    "quintic": ("quintic", 3.0),
+    "wendland_c2": ("wendland2", 2.0),
+    "wendland_c4": ("wendland4", 2.0),
+    "wendland_c6": ("wendland6", 2.0),
+}
+
+
+def to_yt(snap):
+    """A yt dataset of a 3D snapshot (``yt.load_particles``), with SPH gas
+    fields (positions, velocities, mass, density, pressure, u, smoothing
+    length as yt's support radius) and yt's twin of the run's kernel, in
+    toystar's code units (length, mass and time units 1), not periodic, the
+    domain the particles' extent grown by two supports. yt's projections and
+    slices of ``("gas", "density")`` then interpolate with the run's kernel.
+
+    This is the route from toystar to yt: ``yt.load(snapshot)`` goes to yt's
+    SWIFT frontend, which fails under numpy >= 2.4 on any SWIFT file (it
+    calls ``int()`` on the length-1 Header attribute ``Dimension``, which
+    swiftsimio needs as a length-1 array). A cut Gaussian run uses yt's cubic
+    spline (yt has no Gaussian), which ``ds.parameters["toystar_kernel"]`` notes."""
+    import tomllib
+
+    import yt
+
+    raw = getattr(snap, "raw", snap)
+    if raw.dim != 3:
+        raise ValueError(f"yt's particle datasets are 3D; this snapshot is {raw.dim}D (use toystar.render)")
+    kernel = tomllib.loads(raw.config_toml).get("kernel", "cubic")
+    yt_kernel, factor = YT_KERNELS.get(kernel, ("cubic", 2.0))
+    gamma = _gamma(raw)
+    u = raw.u if raw.u is not None else raw.pressure / ((gamma - 1.0) * raw.rho)
+    support = factor * raw.h
+    data = {("gas", f"particle_position_{a}"): raw.pos[:, k] for k, a in enumerate(AXES)}
+    data.update({("gas", f"particle_velocity_{a}"): raw.vel[:, k] for k, a in enumerate(AXES)})
+    data.update(
+        {
+            ("gas", "particle_mass"): raw.mass,
+            ("gas", "density"): raw.rho,
+            ("gas", "pressure"): raw.pressure,
+            ("gas", "specific_thermal_energy"): u,
+            ("gas", "smoothing_length"): support,
+            ("gas", "particle_index"): raw.ids.astype(np.float64),
+            ("gas", "body"): raw.body.astype(np.float64),
+        }
+    )
+    pad = 2.0 * float(support.max())
+    bbox = np.column_stack([raw.pos.min(axis=0) - pad, raw.pos.max(axis=0) + pad])
+    ds = yt.load_particles(
+        data, length_unit=1.0, mass_unit=1.0, time_unit=1.0, velocity_unit=1.0, bbox=bbox, sim_time=float(raw.time),
+        periodicity=(False, False, False),
+    )  # fmt: skip
+    ds.kernel_name = yt_kernel
+    ds.parameters["toystar_kernel"] = kernel
+    ds.parameters["gamma"] = gamma
+    return ds
