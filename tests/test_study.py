@@ -1,7 +1,6 @@
-"""The report's study end to end, the README's key table, swiftsimio interop."""
+"""The report's study end to end, the README's pointer to the key reference, swiftsimio interop."""
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -54,11 +53,12 @@ def test_collision_keeps_bodies_apart_in_run7(study):
     assert s.pos[small, 0].mean() > s.pos[~small, 0].mean() + 0.3
 
 
-def test_readme_documents_every_run_file_key():
+def test_readme_points_to_the_generated_key_reference():
     text = (ROOT / "README.md").read_text()
-    table = set(re.findall(r"^\| `([a-z_.]+)` \|", text, flags=re.M))
-    expected = set(RunConfig.model_fields) | {f"body.{k}" for k in Body.model_fields}
-    assert expected == table
+    assert "[docs/run-file.md](docs/run-file.md)" in text
+    reference = (ROOT / "docs" / "run-file.md").read_text()
+    for key in set(RunConfig.model_fields) | set(Body.model_fields):
+        assert f"| `{key}` |" in reference
 
 
 def test_swiftsimio_reads_a_2d_snapshot(study):

@@ -37,19 +37,53 @@ class Body(BaseModel):
 
     model_config = _STRICT
 
-    n_particles: Annotated[int, Field(gt=0)] = Field(description="particles in this body")
-    shape: Literal["ball", "box"] = Field("ball", description="a ball of radius around center, or the box lower..upper")
-    lower: list[float] | None = Field(None, description="lower corner of a box, dim numbers")
-    upper: list[float] | None = Field(None, description="upper corner of a box, dim numbers")
-    lattice: Literal["random", "cubic", "hexagonal"] = Field(
-        "random", description="random points, or a lattice filling the shape"
+    n_particles: Annotated[int, Field(gt=0)] = Field(
+        description=("particles of the body, > 0"),
     )
-    mass: Scale = Field(2.0, description="total mass of the body (each particle mass / n_particles)")
-    radius: Scale = Field(0.75, description="radius of the initial ball (disc, segment)")
-    center: list[float] | None = Field(None, description="centre, length dim; default the origin")
-    velocity: list[float] | None = Field(None, description="bulk velocity, length dim; default zero")
+    shape: Literal["ball", "box"] = Field(
+        "ball",
+        description=('"ball" (radius around center) or "box" (lower to upper corner; touching boxes do not overlap)'),
+    )
+    lower: list[float] | None = Field(
+        None,
+        description=("lower corner of a box body, `dim` numbers"),
+    )
+    upper: list[float] | None = Field(
+        None,
+        description=("upper corner of a box body, `dim` numbers, each above lower's"),
+    )
+    lattice: Literal["random", "cubic", "hexagonal"] = Field(
+        "random",
+        description=(
+            '"random" (uniform random points), "cubic" or "hexagonal" (a lattice filling the shape: a box '
+            "must hold a full lattice; a ball gets the n points nearest its centre; hexagonal is triangular "
+            "in 2D and close packed in 3D, evenly spaced in 1D)"
+        ),
+    )
+    mass: Scale = Field(
+        2.0,
+        description=("total mass of the body, in [1e-100, 1e100]; each particle has mass / n_particles"),
+    )
+    radius: Scale = Field(
+        0.75,
+        description=(
+            "radius of the initial ball (disc in 2D, segment in 1D) of uniform random points, in [1e-100, 1e100]"
+        ),
+    )
+    center: list[float] | None = Field(
+        None,
+        description=("centre, `dim` numbers"),
+    )
+    velocity: list[float] | None = Field(
+        None,
+        description=("bulk velocity, `dim` numbers"),
+    )
     internal_energy: NonNegative | None = Field(
-        None, description='u of every particle (eos = "adiabatic"); default isentropic'
+        None,
+        description=(
+            'u of the body\'s particles (`eos = "adiabatic"` only, >= 0); default u = k rho^(gamma-1) / (gamma '
+            "- 1) from the initial SPH density, so the body starts on the adiabat P = k rho^gamma"
+        ),
     )
 
 
@@ -58,58 +92,175 @@ class RunConfig(BaseModel):
 
     model_config = _STRICT
 
-    dim: Literal[1, 2, 3] = Field(2, description="number of space dimensions")
-    kernel: str = Field("cubic", description="the SPH kernel W (report eqs. 4-5; docs/equations.md)")
+    dim: Literal[1, 2, 3] = Field(
+        2,
+        description=("number of space dimensions: 1, 2 or 3"),
+    )
+    kernel: str = Field(
+        "cubic",
+        description=(
+            '"cubic" (M4 spline, eq. 5, support 2h), "gaussian" (eq. 4), "quintic" (M6 spline, support 3h), '
+            '"wendland_c2", "wendland_c4", "wendland_c6" (Dehnen & Aly 2012, support 2h)'
+        ),
+    )
     smoothing_length: Any = Field(
-        "report", description='a number, "report" (eq. 16), "adaptive" (h = eta (m / rho)^(1/d)) or "file"'
+        "report",
+        description=(
+            'h: a number, "report" for eq. (16), h = dt / sqrt(N/1000), or "adaptive": every particle\'s h_i = '
+            "eta (m_i / rho_i)^(1/d), solved with the density (Newton-Raphson with bisection, to 1e-4 h) with "
+            'the grad-h terms in the forces (Springel & Hernquist 2002; Price 2012), or "file": the h of '
+            "initial_conditions, fixed per particle; a number must lie between 0.05 and 1000 mean particle "
+            "spacings of every body"
+        ),
     )
     eta: Annotated[float, Field(ge=0.5, le=5)] | None = Field(
-        None, description='h / (m / rho)^(1/d) with "adaptive"; default the kernel\'s'
+        None,
+        description=(
+            'h / (m / rho)^(1/d) with `smoothing_length = "adaptive"`, in [0.5, 5]; default 1.2 (cubic, '
+            "Gaussian), 1.0 (quintic), 1.3, 1.45, 1.6 (Wendland C2, C4, C6)"
+        ),
     )
-    h_max: Positive | None = Field(None, description="cap of an adaptive h; default 10 times the largest starting h")
-    dt: Any = Field(0.04, description='fixed time step, or "courant" for the Courant and force conditions')
-    steps: Annotated[int, Field(gt=0)] = Field(200, description="number of time steps (fixed dt)")
-    output_every: Annotated[int, Field(gt=0)] = Field(10, description="steps between snapshots (fixed dt)")
-    courant: Annotated[float, Field(gt=0, le=1)] = Field(0.3, description='Courant number of dt = "courant"')
-    t_end: Positive | None = Field(None, description='end time (dt = "courant")')
-    output_interval: Positive | None = Field(None, description='time between snapshots (dt = "courant")')
-    seed: Annotated[int, Field(ge=0)] = Field(42, description="seed of the initial conditions")
-    k: Scale = Field(0.1, description="polytropic constant, P = k rho^(1 + 1/n)")
-    n: Annotated[float, Field(ge=0.1, le=100)] = Field(1.0, description="polytropic index")
-    damping: NonNegative = Field(1.0, description="eps of eq. (17)")
+    h_max: Positive | None = Field(
+        None,
+        description=("cap of an adaptive h (cells follow the largest h)"),
+    )
+    dt: Any = Field(
+        0.04,
+        description=(
+            'fixed time step, or "courant": each step the smallest of `courant` h / v_sig (signal velocity, '
+            "Monaghan 1997), 0.25 sqrt(h / |a|), 0.5 / sqrt(g) and 1 / eps"
+        ),
+    )
+    steps: Annotated[int, Field(gt=0)] = Field(
+        200,
+        description=("number of steps (fixed dt only)"),
+    )
+    output_every: Annotated[int, Field(gt=0)] = Field(
+        10,
+        description=("steps between snapshots (at most `steps`); the last step is always written"),
+    )
+    courant: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.3,
+        description=('Courant number of `dt = "courant"`, in (0, 1]'),
+    )
+    t_end: Positive | None = Field(
+        None,
+        description=("end time of a time-bounded run; the last step is shortened to land on it"),
+    )
+    output_interval: Positive | None = Field(
+        None,
+        description=("time between snapshots; steps are shortened so outputs land exactly on its multiples"),
+    )
+    seed: Annotated[int, Field(ge=0)] = Field(
+        42,
+        description=("seed of the random initial positions"),
+    )
+    k: Scale = Field(
+        0.1,
+        description=("polytropic constant in P = k rho^(1+1/n), in [1e-100, 1e100]"),
+    )
+    n: Annotated[float, Field(ge=0.1, le=100)] = Field(
+        1.0,
+        description=("polytropic index, in [0.1, 100]"),
+    )
+    damping: NonNegative = Field(
+        1.0,
+        description=("eps of eq. (17), >= 0"),
+    )
     eos: Literal["polytropic", "adiabatic"] = Field(
-        "polytropic", description="P = k rho^gamma, or (gamma - 1) rho u with u evolved"
+        "polytropic",
+        description=(
+            '"polytropic" (P = k rho^(1+1/n), eq. 2) or "adiabatic" (P = (gamma - 1) rho u with u evolved by '
+            "the SPH energy equation, viscous heating included)"
+        ),
     )
     gamma: Annotated[float, Field(gt=1, le=10)] | None = Field(
-        None, description='adiabatic index (eos = "adiabatic"); default 1 + 1/n'
+        None,
+        description=('adiabatic index of the ideal gas (`eos = "adiabatic"` only), in (1, 10]'),
     )
-    viscosity: Literal["none", "monaghan"] = Field("none", description="artificial viscosity (Monaghan 1997)")
-    alpha: Annotated[float, Field(ge=0, le=10)] = Field(1.0, description="linear viscosity coefficient")
+    viscosity: Literal["none", "monaghan"] = Field(
+        "none",
+        description=('"none" or "monaghan": artificial viscosity in Monaghan\'s (1997) signal-velocity form'),
+    )
+    alpha: Annotated[float, Field(ge=0, le=10)] = Field(
+        1.0,
+        description=("linear viscosity coefficient, in [0, 10]"),
+    )
     beta: Annotated[float, Field(ge=0, le=20)] | None = Field(
-        None, description="quadratic viscosity coefficient; default 2 alpha"
+        None,
+        description=("quadratic viscosity coefficient, in [0, 20]"),
     )
     viscosity_switch: Literal["none", "morris_monaghan", "cullen_dehnen"] = Field(
-        "none", description="per-particle alpha"
+        "none",
+        description=(
+            '"none", "morris_monaghan" (Morris & Monaghan 1997) or "cullen_dehnen" (Cullen & Dehnen 2010): '
+            "alpha per particle"
+        ),
     )
     alpha_min: Annotated[float, Field(ge=0, le=10)] | None = Field(
-        None, description="floor of a switch's alpha; default 0.1 (morris_monaghan), 0 (cullen_dehnen)"
+        None,
+        description=("floor of a switch's alpha (0.1 Morris & Monaghan, 0 Cullen & Dehnen)"),
     )
     alpha_max: Annotated[float, Field(ge=0, le=10)] | None = Field(
-        None, description="top and start of a switch's alpha (default alpha)"
+        None,
+        description=("ceiling of a switch's alpha, and its start"),
     )
-    balsara: bool = Field(False, description="multiply the viscosity by the Balsara (1995) shear limiter")
-    conductivity: bool = Field(False, description='artificial conductivity (Price 2008), eos = "adiabatic"')
-    gravity: Any = Field("equilibrium", description='g of eq. (17), or "equilibrium" for eq. (22)')
-    neighbours: Literal["cells", "all_pairs"] = Field("cells", description="pair search")
+    balsara: bool = Field(
+        False,
+        description=("multiply the viscosity by the Balsara (1995) limiter"),
+    )
+    conductivity: bool = Field(
+        False,
+        description=('artificial conductivity of u (Price 2008); needs eos = "adiabatic"'),
+    )
+    gravity: Any = Field(
+        "equilibrium",
+        description=(
+            'g of eq. (17) (>= 0), or "equilibrium": eq. (22) in `dim` dimensions with the total mass and the '
+            "first body's radius"
+        ),
+    )
+    neighbours: Literal["cells", "all_pairs"] = Field(
+        "cells",
+        description=(
+            '"cells" (cell list, O(N); the Gaussian is cut at `gaussian_cutoff` h) or "all_pairs" (every '
+            "pair; the exact Gaussian, for small N)"
+        ),
+    )
     gaussian_cutoff: Annotated[float, Field(gt=0)] = Field(
-        3.0, description="Gaussian truncation radius / h (cells only)"
+        3.0,
+        description=('radius, in units of h, where the Gaussian is cut with `neighbours = "cells"`'),
     )
-    integrator: str = Field("leapfrog", description="the time integrator (leapfrog kick-drift-kick, report eqs. 12-14)")
-    threads: Annotated[int, Field(ge=0)] = Field(0, description="threads of the compiled loops, 0 = all cores")
-    allow_overlap: bool = Field(False, description="allow bodies whose initial balls overlap")
-    description: str = Field("", description="free text stored with the outputs")
-    body: Annotated[list[Body], Field(min_length=1)] | None = Field(None, description="the stars, [[body]] tables")
-    initial_conditions: str | None = Field(None, description="an HDF5 file of particles replacing the bodies")
+    integrator: str = Field(
+        "leapfrog",
+        description=("time integrator (kick-drift-kick leapfrog, second order)"),
+    )
+    threads: Annotated[int, Field(ge=0)] = Field(
+        0,
+        description=("threads of the compiled loops, 0 = all cores; results are identical at any count"),
+    )
+    allow_overlap: bool = Field(
+        False,
+        description=("allow bodies whose initial balls overlap"),
+    )
+    description: str = Field(
+        "",
+        description=("free text stored with the outputs"),
+    )
+    body: Annotated[list[Body], Field(min_length=1)] | None = Field(
+        None,
+        description=("one `[[body]]` table per star, at least one (unless `initial_conditions`)"),
+    )
+    initial_conditions: str | None = Field(
+        None,
+        description=(
+            "an HDF5 file of particles replacing the bodies: a toystar snapshot or your own file "
+            "(`/PartType0` `Coordinates` (N, 3), `Velocities`, `Masses`; optional `ParticleIDs`, "
+            "`InternalEnergies`, `SmoothingLengths` or `ScaleLengths`, `BodyIDs`, `/Header` `Dimension`); a "
+            'relative path is relative to the run file; `gravity = "equilibrium"` then uses the file\'s total '
+            "mass and its farthest particle from the centre of mass"
+        ),
+    )
 
     _ic: Any = PrivateAttr(default=None)  # the particles of initial_conditions, once read
     _source: Any = PrivateAttr(default=None)  # the data as given (before defaults), for model_copy
