@@ -101,3 +101,12 @@ def test_bad_movie_requests_are_refused(run2d, tmp_path):
     res = CliRunner().invoke(main, ["animate", str(tmp_path / "nothing"), "--out", str(tmp_path / "m.mp4")])
     assert res.exit_code == 2 and "no such run folder" in res.output
     assert not list(tmp_path.glob("*.mp4")) and not list(tmp_path.glob(".*tmp*"))
+
+
+def test_one_frame_as_png(run2d, tmp_path):
+    out = tmp_path / "f.png"
+    res = CliRunner().invoke(main, ["animate", str(run2d), "--render", "rho", "--out", str(out), "--frame", "3"])
+    assert res.exit_code == 0, res.output
+    assert Image.open(out).size == (1280, 720)
+    res = CliRunner().invoke(main, ["animate", str(run2d), "--out", str(tmp_path / "g.png"), "--frame", "7"])
+    assert res.exit_code == 2 and "frames 0 to 6" in res.output

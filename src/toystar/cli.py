@@ -237,7 +237,10 @@ def reference(out):
 
 @main.command()
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path), help=".mp4 or .gif")
+@click.option(
+    "--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
+    help=".mp4 or .gif (a .png: one frame, see --frame)",
+)  # fmt: skip
 @click.option(
     "--render", "field", default=None, help="Render this field (rho, pressure, u, speed, ...); default particles."
 )
@@ -249,8 +252,9 @@ def reference(out):
 @click.option("--log/--linear", "log", default=False, help="Colour scale of a render (default linear).")
 @click.option("--fps", type=int, default=None, help="Frames per second (default: about 6 s of movie, 5-30 fps).")
 @click.option("--size", default="1280x720", show_default=True, help="Frame size WIDTHxHEIGHT in pixels (even).")
+@click.option("--frame", type=int, default=None, help="With --out FILE.png: this frame only (default the middle).")
 @_guarded
-def animate(run_dir, out, field, project, plane, log, fps, size):
+def animate(run_dir, out, field, project, plane, log, fps, size, frame):
     """A movie of a run, one frame per snapshot: MP4 (H.264) or GIF."""
     from .io.output import snapshot_paths
     from .plotting.movie import write_movie
@@ -266,7 +270,7 @@ def animate(run_dir, out, field, project, plane, log, fps, size):
     try:
         path, frames, rate = write_movie(
             snapshot_paths(run_dir), out, field=field, project=project, plane=plane, log=log, fps=fps, size=(w, h),
-            title=Path(run_dir).name,
+            title=Path(run_dir).name, frame=frame,
         )  # fmt: skip
     except ValueError as err:
         _fail(str(err))

@@ -20,7 +20,7 @@ from ..io.snapshot import read_snapshot  # noqa: E402
 from .maps import colour_norm, draw_render  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
-FORMATS = (".mp4", ".gif")
+FORMATS = (".mp4", ".gif", ".png")
 
 
 def _extent(snaps, dim, axes, aspect):
@@ -68,6 +68,8 @@ class _Writer:
         self.tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
         self.frames = []
         self.gen = None
+        self.only = None  # a .png: the frame of this index alone
+        self.seen = 0
         if self.path.suffix == ".mp4":
             import imageio_ffmpeg
 
@@ -84,6 +86,13 @@ class _Writer:
             self.gen.send(None)
 
     def add(self, rgb):
+        self.seen += 1
+        if self.path.suffix == ".png":
+            if self.seen - 1 == self.only:
+                from PIL import Image
+
+                Image.fromarray(np.ascontiguousarray(rgb)).save(self.tmp, format="PNG")
+            return
         if self.gen is not None:
             self.gen.send(np.ascontiguousarray(rgb))
         else:
@@ -102,7 +111,9 @@ class _Writer:
         self.tmp.unlink(missing_ok=True)
 
     def close(self):
-        if self.gen is not None:
+        if self.path.suffix == ".png":
+            pass
+        elif self.gen is not None:
             self.gen.close()
             self.gen = None
         else:
@@ -113,9 +124,11 @@ class _Writer:
 
 def write_movie(
     snapshot_paths, out, field=None, project=None, plane=None, log=False, fps=None, size=(1280, 720),
-    resolution=None, title="", cmap="magma", seconds=6.0,
+    resolution=None, title="", cmap="magma", seconds=6.0, frame=None,
 ):  # fmt: skip
-    """Write the movie of a run's snapshots to ``out`` (.mp4 or .gif).
+    """Write the movie of a run's snapshots to ``out`` (.mp4 or .gif), or
+    with ``out`` a .png its frame number ``frame`` alone (default the middle
+    one), with the movie's axes and colour scale.
 
     ``field``: None for the particles (coloured by body, or by density for
     one body), or a field of :data:`toystar.rendering.FIELDS` rendered with
@@ -133,6 +146,12 @@ def write_movie(
     paths = list(snapshot_paths)
     if not paths:
         raise ValueError("the run has no snapshots to animate")
+    draw = paths
+    if out.suffix == ".png":
+        frame = len(paths) // 2 if frame is None else int(frame)
+        if not -len(paths) <= frame < len(paths):
+            raise ValueError(f"frame {frame}: the run has {len(paths)} snapshots (frames 0 to {len(paths) - 1})")
+        draw = [paths[frame]]
     width, height = (int(v) for v in size)
     if min(width, height) < 16 or width % 2 or height % 2:
         raise ValueError(f"size {size}: needs even width and height of at least 16 pixels")
@@ -151,6 +170,7 @@ def write_movie(
     ax = fig.add_axes(frame_box)
     cax = fig.add_axes([0.86, 0.1, 0.02, 0.8])
     writer = _Writer(out, fps, (width, height))
+    writer.only = 0
     try:
         if field is not None:
             # pixels of the image: those of its axes on the frame (finer would only be averaged away)
@@ -165,7 +185,7 @@ def write_movie(
                 bottom.append(float(np.nanmin(g)))
             norm = colour_norm([np.array([min(bottom), max(top)])], log)
             art = None
-            for p in paths:
+            for p in draw:
                 s = read_snapshot(p)
                 r = render(s, field, res, extent, **kw)
                 label = f"{title}  t = {s.time:.3f}" + (f", {r.plane}" if r.plane else "")
@@ -188,7 +208,7 @@ def write_movie(
             rho_top = max(float(np.nanmax(read_snapshot(p).rho)) for p in paths)
             cax.set_visible(False)
             dots = None
-            for p in paths:
+            for p in draw:
                 s = read_snapshot(p)
                 if dots is None:
                     dots = _particles(ax, s, axes, extent, rho_top)
@@ -206,7 +226,7 @@ def write_movie(
     finally:
         plt.close(fig)
         writer.abandon()
-    return out, len(paths), fps
+    return out, len(draw), fps
 
 
 def _particles(ax, s, axes, extent, rho_top):
