@@ -290,6 +290,32 @@ def report(folder):
 
 
 @main.command()
+@click.argument("sweep_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--workers", type=int, default=None, help="Worker processes of a local cluster (default: the cores).")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Run on this dask scheduler instead.")
+@click.option("--overwrite", is_flag=True, help="Start afresh (default: skip finished runs, continue the others).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@_guarded
+def sweep(sweep_file, out, workers, scheduler, overwrite, quiet):
+    """Run every combination of a sweep file's axes on dask.distributed."""
+    from .sweep import load_sweep, run_sweep
+
+    if workers is not None and scheduler is not None:
+        _fail("give --workers (a local cluster) or --scheduler ADDRESS (an existing one), not both")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be at least 1")
+    load_sweep(sweep_file)  # every combination validated before a cluster starts
+    try:
+        rows, _ = run_sweep(sweep_file, out, workers, scheduler, overwrite, progress=not quiet, echo=click.echo)
+    except KeyboardInterrupt:
+        sys.exit(130)
+    failed = [r["name"] for r in rows if not str(r.get("status", "")).startswith("done")]
+    if failed:
+        _fail(f"{len(failed)} of {len(rows)} runs did not finish: {', '.join(failed[:5])} (see {out / 'sweep.csv'})", 1)
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
 @click.option(

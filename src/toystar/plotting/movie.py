@@ -21,6 +21,9 @@ from .maps import colour_norm, draw_render  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
 FORMATS = (".mp4", ".gif", ".png")
+#: pixels of a movie's rendered field along its longer side (more are mapped from these by
+#: nearest pixel): the render is most of a frame's cost
+MAX_RENDER = 640
 
 
 def _extent(snaps, dim, axes, aspect):
@@ -160,10 +163,16 @@ def write_movie(
     if dim == 3 and project is None and plane is None:
         project = "z"  # (particles: the view along z)
     axes = _image_axes(dim, project, plane)
-    snaps_meta = [read_snapshot(p) for p in paths]  # (positions for the extent; re-read per frame below)
+    snaps_meta = [read_snapshot(p) for p in paths]  # (positions for the extent)
+    # keep the snapshots in memory when they are small (a study's runs), else re-read them per pass
+    cache = {p: s for p, s in zip(paths, snaps_meta, strict=True)} if sum(len(s.mass) for s in snaps_meta) < 2e7 else {}
+
+    def load(p):
+        return cache[p] if p in cache else read_snapshot(p)
+
     frame_box = (0.07, 0.1, 0.76, 0.8)  # the image axes in figure fractions; the colour bar beside
     extent = _extent(snaps_meta, dim, axes, frame_box[2] * width / (frame_box[3] * height))
-    del snaps_meta
+    del snaps_meta  # (the cache may still hold them)
     fps = fps or int(min(30, max(5, round(len(paths) / seconds))))
     dpi = 100
     fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -180,13 +189,13 @@ def write_movie(
             top = []
             bottom = []
             for p in paths:
-                g = render(read_snapshot(p), field, max(64, res // 4), extent, **kw).grid
+                g = render(load(p), field, max(64, res // 4), extent, **kw).grid
                 top.append(float(np.nanmax(g)))
                 bottom.append(float(np.nanmin(g)))
             norm = colour_norm([np.array([min(bottom), max(top)])], log)
             art = None
             for p in draw:
-                s = read_snapshot(p)
+                s = load(p)
                 r = render(s, field, res, extent, **kw)
                 label = f"{title}  t = {s.time:.3f}" + (f", {r.plane}" if r.plane else "")
                 if r.kind == "profile":  # a line plot: drawn whole
@@ -201,17 +210,19 @@ def write_movie(
                     fig.colorbar(art, cax=cax).set_label(f"{r.label} [{r.units}]")
                     blit = _Blit(fig, ax, art, norm, cmap)
                     if resolution is None:  # render at the image's own pixels from now on
-                        res = max(blit.shape)
+                        res = min(max(blit.shape), MAX_RENDER)
                         r = render(s, field, res, extent, **kw)
                 writer.add(blit.frame(r.grid, label, width, height))
         else:
-            rho_top = max(float(np.nanmax(read_snapshot(p).rho)) for p in paths)
+            rho_top = max(float(np.nanmax(load(p).rho)) for p in paths)
             cax.set_visible(False)
             dots = None
             for p in draw:
-                s = read_snapshot(p)
-                if dots is None:
+                s = load(p)
+                label = f"{title}  t = {s.time:.3f}, step {s.step}"
+                if dots is None:  # the first frame draws the axes once
                     dots = _particles(ax, s, axes, extent, rho_top)
+                    blit = _Blit(fig, ax, dots)
                 else:
                     x = s.pos[:, axes[0]]
                     y = s.pos[:, axes[1]] if axes[1] is not None else s.rho
@@ -220,8 +231,7 @@ def write_movie(
                         dots.set_array(s.rho)
                     else:
                         dots.set_facecolors(np.array(BODY_COLOURS)[s.body % len(BODY_COLOURS)])
-                ax.set_title(f"{title}  t = {s.time:.3f}, step {s.step}", fontsize=12)
-                writer.add(_rgb(fig, width, height))
+                writer.add(blit.frame(None, label, width, height))
         writer.close()
     finally:
         plt.close(fig)
@@ -251,13 +261,14 @@ def _particles(ax, s, axes, extent, rho_top):
 
 
 class _Blit:
-    """Frames that change only an image and the title. The figure without
-    them is drawn once; each frame pastes that back, draws the title, and
-    writes the image's pixels directly: the grid, rendered at the axes'
-    own pixel size, through the fixed colour scale (no resampling, no
-    redrawing of ticks and colour bar: about 10x faster than a full draw)."""
+    """Frames that change only an image (or the particles) and the title.
+    The figure without them is drawn once; each frame pastes that back,
+    draws the title, and writes the image's pixels directly (the grid
+    through the fixed colour scale, mapped to the axes' pixels) or draws the
+    particles: no redrawing of ticks and colour bar, several times faster
+    than a full draw."""
 
-    def __init__(self, fig, ax, art, norm, cmap):
+    def __init__(self, fig, ax, art, norm=None, cmap="magma"):
         self.fig, self.ax, self.art = fig, ax, art
         self.norm = norm
         self.cmap = plt.get_cmap(cmap)
@@ -281,6 +292,14 @@ class _Blit:
         canvas.restore_region(self.background)
         self.title.set_text(label)
         self.ax.draw_artist(self.title)
+        if grid is None:  # an artist (the particles) drawn by matplotlib, inside the axes
+            self.art.set_visible(True)
+            self.ax.draw_artist(self.art)
+            for spine in self.ax.spines.values():
+                self.ax.draw_artist(spine)
+            buf = np.array(canvas.buffer_rgba())[..., :3]
+            assert buf.shape[:2] == (height, width), buf.shape
+            return buf
         buf = np.array(canvas.buffer_rgba())[..., :3]
         assert buf.shape[:2] == (height, width), buf.shape
         ny, nx = self.shape

@@ -1,0 +1,359 @@
+"""Parameter sweeps: many runs of one base run file, on dask.distributed.
+
+A sweep file (TOML)::
+
+    base = "collision.toml"      # a run file, relative to this file
+    combine = "product"          # or "zip"
+    [[axis]]
+    key = "body[1].velocity"
+    values = [[-0.5, 0.0], [-1.0, 0.0], [-2.0, 0.0]]
+    [[axis]]
+    key = "n"
+    values = [1.0, 1.5]
+
+Every combination of the axes' values (the Cartesian product, or the i-th
+value of each axis with ``zip``) is one run: the base run file with those
+keys set (:func:`toystar.config.set_key`), validated before anything runs,
+written to ``DIR/runs/NAME/run.toml`` and run there as an ordinary,
+restartable run folder.
+
+Runs go to a ``distributed.LocalCluster`` of worker processes (one run per
+worker at a time; each run's compiled loops get cores / workers threads) or
+to an existing scheduler. A run is a task that starts its folder afresh,
+continues it from its last snapshot (a worker killed mid-run, or an earlier
+sweep stopped part-way), or returns at once when it has finished: dask
+retries a task whose worker died, so a SIGKILLed worker costs only the steps
+since that run's last snapshot, and each run's final snapshot is
+bit-identical to the same run done alone (restarts and thread counts do not
+change results). ``DIR/sweep.csv`` has one row per run; ``DIR/sweep.png``
+plots each measure against each axis.
+"""
+
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import re
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .config import ConfigError, dumps_config, parse_config, set_key
+
+
+class SweepError(ConfigError):
+    """A sweep file that cannot run (bad keys, values, base file, combinations)."""
+
+
+@dataclass
+class Sweep:
+    """A validated sweep: the base file, the axes and one resolved run configuration per combination."""
+
+    path: Path
+    base: Path
+    combine: str
+    axes: list  # [(key, [values])]
+    runs: list = field(default_factory=list)  # [(name, {key: value}, RunConfig)]
+
+
+def _fmt_value(v):
+    if isinstance(v, list):
+        return ",".join(_fmt_value(x) for x in v)
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def run_name(index, values):
+    """Folder name of a run: its index and its axis values, e.g.
+    ``003_body1.velocity=-1,0_n=1.5`` (characters outside [A-Za-z0-9._,=-]
+    become '-')."""
+    parts = [f"{key.replace('[', '').replace(']', '')}={_fmt_value(v)}" for key, v in values.items()]
+    return re.sub(r"[^A-Za-z0-9._,=-]", "-", f"{index:03d}_" + "_".join(parts))
+
+
+def load_sweep(path) -> Sweep:
+    """Read and validate a sweep file; every combination is validated as a
+    run file. Raises :class:`SweepError` naming the problem (for a bad
+    combination: its axis values, the key and what is allowed)."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except OSError as err:
+        raise SweepError(f"{path}: cannot read sweep file ({err.strerror})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SweepError(f"{path}: malformed TOML: {err}") from None
+    allowed = {"base", "combine", "axis", "description"}
+    unknown = sorted(set(doc) - allowed)
+    if unknown:
+        raise SweepError(f"{path}: unknown key {unknown[0]!r} (allowed keys: {', '.join(sorted(allowed))})")
+    if not isinstance(doc.get("base"), str):
+        raise SweepError(f"{path}: key 'base' is required: the run file the sweep varies (a path)")
+    base = (path.parent / doc["base"]).resolve()
+    if not base.is_file():
+        raise SweepError(f"{path}: key 'base' = {doc['base']!r}: no such run file ({base})")
+    combine = doc.get("combine", "product")
+    if combine not in ("product", "zip"):
+        raise SweepError(f'{path}: key \'combine\' = {combine!r}: allowed: "product", "zip"')
+    axes_doc = doc.get("axis")
+    if not isinstance(axes_doc, list) or not axes_doc:
+        raise SweepError(f"{path}: needs at least one [[axis]] table with key and values")
+    axes = []
+    for i, ax in enumerate(axes_doc):
+        where = f"{path}: [[axis]] {i}"
+        if not isinstance(ax, dict) or set(ax) - {"key", "values"}:
+            extra = sorted(set(ax) - {"key", "values"}) if isinstance(ax, dict) else ["?"]
+            raise SweepError(f"{where}: unknown key {extra[0]!r} (allowed: key, values)")
+        if not isinstance(ax.get("key"), str):
+            raise SweepError(f'{where}: needs key = "a run-file key" (or "body[i].key")')
+        values = ax.get("values")
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"{where} ({ax['key']}): values must be a non-empty list")
+        axes.append((ax["key"], values))
+    keys = [k for k, _ in axes]
+    if len(set(keys)) != len(keys):
+        raise SweepError(f"{path}: the axis key {next(k for k in keys if keys.count(k) > 1)!r} appears twice")
+    if combine == "zip" and len({len(v) for _, v in axes}) != 1:
+        lengths = ", ".join(f"{k}: {len(v)}" for k, v in axes)
+        raise SweepError(f'{path}: combine = "zip" needs axes of equal length ({lengths})')
+    try:
+        base_data = tomllib.loads(base.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise SweepError(f"{base}: malformed TOML: {err}") from None
+    lists = [v for _, v in axes]
+    combos = itertools.product(*lists) if combine == "product" else zip(*lists, strict=True)
+    sweep = Sweep(path, base, combine, axes)
+    for index, combo in enumerate(combos):
+        values = dict(zip(keys, combo, strict=True))
+        data = json.loads(json.dumps(base_data))  # a deep copy of plain TOML data
+        label = ", ".join(f"{k} = {json.dumps(v)}" for k, v in values.items())
+        try:
+            for k, v in values.items():
+                set_key(data, k, v)
+            cfg = parse_config(data, f"{base.name} with {label}", base=base.parent)
+        except ConfigError as err:
+            raise SweepError(f"{path}: run {index} ({label}) is invalid: {err}") from None
+        sweep.runs.append((run_name(index, values), values, cfg))
+    return sweep
+
+
+# ---- one run, as a task --------------------------------------------------------
+def run_task(folder, threads):
+    """Run, continue or report the run folder ``folder`` (a task on a
+    worker): returns its row of sweep.csv without the axis values."""
+    import numba
+
+    from .io.output import read_diagnostics, snapshot_paths
+    from .runner import restart_run, start_run
+
+    folder = Path(folder)
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    t0 = time.perf_counter()
+    state = _state(folder)
+    if state == "done":
+        status = "done (earlier)"
+    elif state == "partial":
+        sim, result = restart_run(folder, progress=False)
+        status = "done (continued)" if result["completed"] else "stopped"
+    else:
+        from .config import loads_config
+
+        cfg = loads_config((folder / "run.toml").read_text(), str(folder / "run.toml"))
+        sim, result = start_run(cfg, folder, overwrite=True, progress=False)
+        status = "done" if result["completed"] else "stopped"
+    row = {"status": status, "wall_seconds": round(time.perf_counter() - t0, 3)}
+    rows = read_diagnostics(folder)
+    if rows:
+        first, last = rows[0], rows[-1]
+        row.update({k: last[k] for k in ("time", "kinetic", "thermal", "potential", "total", "px", "py", "pz")})
+        row["energy_change"] = (last["total"] - first["total"]) / abs(first["total"]) if first["total"] else math.nan
+    row.update(_l1(folder, snapshot_paths(folder)))
+    return row
+
+
+def _state(folder):
+    """ "done" (the last snapshot is the run's end), "partial" (snapshots, not
+    at the end) or "new"."""
+    from .config import loads_config
+    from .io.output import snapshot_paths
+    from .runner import last_snapshot
+
+    if not snapshot_paths(folder):
+        return "new"
+    cfg = loads_config((folder / "run.toml").read_text(), str(folder / "run.toml"), read_files=False)
+    try:
+        snap = last_snapshot(folder)
+    except Exception:  # noqa: BLE001 (no complete snapshot: start afresh)
+        return "new"
+    end = snap.time >= cfg.t_end * (1 - 1e-12) if cfg.timed else snap.step >= cfg.steps
+    return "done" if end else "partial"
+
+
+def _l1(folder, paths):
+    """L1 density error of the final snapshot against the exact equilibrium, for single-star runs with gravity."""
+    from .analysis import has_exact_profile, l1_density_error
+    from .config import loads_config
+    from .io.snapshot import read_snapshot
+
+    cfg = loads_config((Path(folder) / "run.toml").read_text(), "run.toml", read_files=False)
+    if not paths or cfg.initial_conditions is not None or not has_exact_profile(cfg):
+        return {}
+    s = read_snapshot(paths[-1])
+    return {
+        "l1_density_error": l1_density_error(
+            s.pos, s.mass, s.rho, cfg.resolved_gravity(), cfg.body[0].radius, cfg.k, cfg.n
+        )
+    }
+
+
+# ---- the sweep ------------------------------------------------------------------
+def prepare(sweep, out, overwrite=False, threads=1):
+    """Write each run's run.toml into ``out/runs/NAME`` (kept when an earlier
+    sweep of the same configuration left it, so the run continues);
+    returns the run folders."""
+    from .runner import OutputError
+
+    out = Path(out)
+    runs_dir = out / "runs"
+    if overwrite and runs_dir.exists():
+        import shutil
+
+        shutil.rmtree(runs_dir)
+    folders = []
+    for name, _values, cfg in sweep.runs:
+        folder = runs_dir / name
+        cfg = cfg.model_copy(update={"threads": int(threads)}) if cfg.threads != threads else cfg
+        text = dumps_config(cfg)
+        run_file = folder / "run.toml"
+        if run_file.exists() and run_file.read_text() != text:
+            raise OutputError(
+                f"{folder}: holds a run of another configuration; pass --overwrite to start the sweep afresh"
+            )
+        folder.mkdir(parents=True, exist_ok=True)
+        if not run_file.exists():
+            from .io.output import atomic_write_text
+
+            atomic_write_text(run_file, text)
+        folders.append(folder)
+    return folders
+
+
+def _client(workers=None, scheduler=None):
+    """A dask client: to ``scheduler``, or to a new LocalCluster of
+    ``workers`` processes (default: the cores) with one thread each."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    dask.config.set({"distributed.scheduler.allowed-failures": 5, "distributed.worker.daemon": False})
+    if scheduler is not None:
+        return Client(scheduler, timeout="30s"), None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress=True, echo=print):
+    """Run the sweep file ``path`` into ``out``: returns (rows, seconds).
+    Writes ``out/sweep.csv`` and ``out/sweep.png``."""
+    from tqdm import tqdm
+
+    sweep = load_sweep(path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    client, cluster = _client(workers, scheduler)
+    try:
+        n_workers = max(1, len(client.scheduler_info()["workers"]))
+        threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None else 1
+        folders = prepare(sweep, out, overwrite, threads)
+        start_seconds = time.perf_counter() - t0
+        futures = {
+            client.submit(run_task, str(f), threads, key=f"toystar-run-{f.name}", retries=3, pure=False): i
+            for i, f in enumerate(folders)
+        }
+        rows = [None] * len(folders)
+        from distributed import as_completed
+
+        with tqdm(total=len(folders), desc="sweep", unit="run", disable=None if progress else True) as bar:
+            for fut in as_completed(futures):
+                i = futures[fut]
+                name, values, _ = sweep.runs[i]
+                try:
+                    row = fut.result()
+                except Exception as err:  # noqa: BLE001 (a failed run is a row, the sweep goes on)
+                    row = {"status": f"failed: {type(err).__name__}: {err}"[:300]}
+                rows[i] = {
+                    "name": name,
+                    **{k: json.dumps(v) if isinstance(v, list) else v for k, v in values.items()},
+                    **row,
+                }
+                bar.update(1)
+    except KeyboardInterrupt:
+        echo("toystar: sweep interrupted; finished runs are kept, and rerunning the sweep continues the others")
+        raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    seconds = time.perf_counter() - t0
+    write_table(out / "sweep.csv", rows, [k for k, _ in sweep.axes])
+    try:
+        plot(out / "sweep.png", rows, sweep.axes)
+    except Exception as err:  # noqa: BLE001 (a figure must not lose the table)
+        echo(f"toystar: sweep.png not written ({err})")
+    echo(f"toystar: {len(rows)} runs in {seconds:.1f} s (cluster start {start_seconds:.1f} s) -> {out / 'sweep.csv'}")
+    return rows, seconds
+
+
+COLUMNS = ("status", "wall_seconds", "time", "kinetic", "thermal", "potential", "total", "energy_change", "px",
+           "py", "pz", "l1_density_error")  # fmt: skip
+
+
+def write_table(path, rows, axis_keys):
+    from .io.output import atomic_write_text
+
+    cols = ["name", *axis_keys, *COLUMNS]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: r.get(c, "") for c in cols})
+    atomic_write_text(path, buf.getvalue())
+
+
+def plot(path, rows, axes):
+    """Each numeric measure against each axis (list values by index, labelled)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    measures = [c for c in COLUMNS if c != "status" and any(isinstance(r.get(c), (int, float)) for r in rows)]
+    if not measures:
+        return
+    fig, grid = plt.subplots(len(measures), len(axes), figsize=(3.6 * len(axes), 2.4 * len(measures)), squeeze=False)
+    for j, (key, values) in enumerate(axes):
+        labels = [_fmt_value(v) for v in values]
+        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+        for i, m in enumerate(measures):
+            ax = grid[i, j]
+            for r in rows:
+                v = r.get(key)
+                v = json.loads(v) if isinstance(v, str) and v.startswith("[") else v
+                x = v if numeric else labels.index(_fmt_value(v))
+                y = r.get(m)
+                if isinstance(y, (int, float)) and np.isfinite(y):
+                    ax.plot(x, y, "o", color="tab:blue", ms=4)
+            if not numeric:
+                ax.set_xticks(range(len(labels)), labels, fontsize=7)
+            if i == len(measures) - 1:
+                ax.set_xlabel(key)
+            if j == 0:
+                ax.set_ylabel(m, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
