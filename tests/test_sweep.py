@@ -1,0 +1,207 @@
+"""Sweeps on dask.distributed: validation, a LocalCluster sweep, a real
+scheduler with a worker SIGKILLed mid-sweep, and reruns."""
+
+import csv
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from toystar.io.output import snapshot_paths
+from toystar.sweep import SweepError, load_sweep, run_sweep
+
+BASE = """
+dim = 2
+smoothing_length = "adaptive"
+viscosity = "monaghan"
+eos = "adiabatic"
+dt = 0.004
+steps = {steps}
+output_every = 20
+damping = 0.5
+gravity = "equilibrium"
+[[body]]
+n_particles = {n}
+lattice = "hexagonal"
+"""
+
+SWEEP = """
+base = "base.toml"
+combine = "product"
+[[axis]]
+key = "n"
+values = [1.0, 1.5]
+[[axis]]
+key = "body[0].mass"
+values = [1.0, 2.0]
+"""
+
+
+def write(folder, steps=400, n=600, sweep=SWEEP):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "base.toml").write_text(BASE.format(steps=steps, n=n))
+    (folder / "sweep.toml").write_text(sweep)
+    return folder / "sweep.toml"
+
+
+def table(out):
+    with open(out / "sweep.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def final_arrays(folder):
+    with h5py.File(snapshot_paths(folder)[-1]) as f:
+        return {k: f["PartType0"][k][...] for k in ("CodeCoordinates", "Velocities", "Densities", "InternalEnergies")}
+
+
+def same_run(a, b):
+    fa, fb = final_arrays(a), final_arrays(b)
+    return all(np.array_equal(fa[k], fb[k]) for k in fa)
+
+
+@pytest.mark.parametrize(
+    "text,words",
+    [
+        ('base = "missing.toml"\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', "no such run file"),
+        ('base = "base.toml"\ncolour = 1\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', "unknown key 'colour'"),
+        ('base = "base.toml"\ncombine = "outer"\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', "allowed: \"product\""),
+        ('base = "base.toml"\n', "at least one [[axis]]"),
+        ('base = "base.toml"\n[[axis]]\nkey = "n"\nvalues = []\n', "non-empty list"),
+        (
+            'base = "base.toml"\ncombine = "zip"\n[[axis]]\nkey = "n"\nvalues = [1.0, 2.0]\n'
+            '[[axis]]\nkey = "k"\nvalues = [0.1]\n',
+            "equal length (n: 2, k: 1)",
+        ),
+        (
+            'base = "base.toml"\n[[axis]]\nkey = "n"\nvalues = [1.0, -3.0]\n',
+            "run 1 (n = -3.0) is invalid: base.toml with n = -3.0: key 'n' = -3.0",
+        ),
+        ('base = "base.toml"\n[[axis]]\nkey = "body[2].mass"\nvalues = [1.0]\n', "there is no body 2"),
+        ('base = "base.toml"\n[[axis]]\nkey = "colour"\nvalues = [1]\n', "unknown key 'colour'"),
+    ],
+)
+def test_invalid_sweep_files_are_refused_before_anything_runs(tmp_path, text, words):
+    path = write(tmp_path, sweep=text)
+    with pytest.raises(SweepError) as err:
+        load_sweep(path)
+    assert words in str(err.value)
+    res = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 2 and words in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_names_carry_the_axis_values(tmp_path):
+    sweep = load_sweep(write(tmp_path))
+    names = [name for name, _, _ in sweep.runs]
+    assert names == ["000_n=1_body0.mass=1", "001_n=1_body0.mass=2", "002_n=1.5_body0.mass=1", "003_n=1.5_body0.mass=2"]
+    assert sweep.runs[3][2].n == 1.5 and sweep.runs[3][2].body[0].mass == 2.0
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep")
+    path = write(folder)
+    rows, seconds = run_sweep(path, folder / "out", workers=2, progress=False, echo=lambda *a: None)
+    return folder, path, rows
+
+
+def test_local_cluster_sweep_of_four_runs(local_sweep):
+    folder, path, rows = local_sweep
+    out = folder / "out"
+    rows = table(out)
+    assert [r["status"] for r in rows] == ["done"] * 4
+    assert [r["n"] for r in rows] == ["1.0", "1.0", "1.5", "1.5"]
+    assert all(float(r["time"]) == pytest.approx(1.6) for r in rows)
+    assert all(float(r["l1_density_error"]) < 0.2 for r in rows)  # single star with gravity: the L1 column
+    assert all(float(r["energy_change"]) < 0 for r in rows)  # the damping removes energy
+    assert (out / "sweep.png").stat().st_size > 10_000
+    # each run is an ordinary run folder: the same run done alone gives the same final snapshot
+    name = rows[3]["name"]
+    alone = folder / "alone"
+    res = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "run", str(out / "runs" / name / "run.toml"), "--out", str(alone),
+         "--quiet", "--no-figures"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert same_run(out / "runs" / name, alone)
+
+
+def test_rerun_skips_finished_runs_and_continues_unfinished_ones(local_sweep, tmp_path):
+    folder, path, _ = local_sweep
+    out = folder / "out"
+    # cut one run back to a middle snapshot, as if its worker had died there
+    victim = out / "runs" / table(out)[1]["name"]
+    reference = final_arrays(victim)
+    for p in snapshot_paths(victim)[3:]:
+        p.unlink()
+    rows, _ = run_sweep(path, out, workers=2, progress=False, echo=lambda *a: None)
+    statuses = [r["status"] for r in table(out)]
+    assert statuses.count("done (earlier)") == 3 and statuses[1] == "done (continued)"
+    after = final_arrays(victim)
+    assert all(np.array_equal(after[k], reference[k]) for k in reference)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _dask(*args):
+    exe = Path(sys.executable).with_name("dask")
+    return subprocess.Popen([str(exe), *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ))
+
+
+def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
+    """dask scheduler and two dask worker processes on 127.0.0.1; the sweep
+    submitted by address; one worker SIGKILLed while its run is part-way.
+    The sweep completes and every run equals the undisturbed LocalCluster
+    sweep's, bit for bit."""
+    folder, path, _ = local_sweep
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")]
+    try:
+        time.sleep(2.0)
+        workers = [
+            _dask("worker", address, "--nworkers", "1", "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                  "--host", "127.0.0.1")
+            for _ in range(2)
+        ]  # fmt: skip
+        procs += workers
+        out = tmp_path / "out"
+        sweep = subprocess.Popen(
+            [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(out), "--scheduler", address, "-q"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        killed = False
+        deadline = time.time() + 240
+        while time.time() < deadline and sweep.poll() is None and not killed:
+            runs = sorted((out / "runs").glob("*")) if (out / "runs").exists() else []
+            if any(2 < len(snapshot_paths(r)) < 18 for r in runs):
+                workers[0].send_signal(signal.SIGKILL)
+                killed = True
+            time.sleep(0.05)
+        assert killed, "no run was seen part-way"
+        stdout, stderr = sweep.communicate(timeout=300)
+        assert sweep.returncode == 0, stderr
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+    rows = table(out)
+    assert all(r["status"].startswith("done") for r in rows)
+    assert any(r["status"] == "done (continued)" for r in rows), rows  # the killed run went on from its snapshot
+    for r in rows:
+        assert same_run(out / "runs" / r["name"], folder / "out" / "runs" / r["name"])
