@@ -125,3 +125,19 @@ def test_study_page_loads_in_a_browser(study, tmp_path):
     assert (tmp_path / "study.png").stat().st_size > 10_000
     for r in json.loads((study / "summary.json").read_text())["runs"]:
         assert f'id="{r["name"]}"' in text and f"{r['name']}/figures/movie.mp4" in text
+
+
+def test_study_on_the_dask_executor_equals_the_study_run_in_turn(study, tmp_path):
+    """toystar study --workers 2: the same runs as tasks of a LocalCluster;
+    every run's final snapshot is bit-identical to the sequential study's."""
+    import h5py
+
+    summary = run_study("seed", tmp_path, progress=False, make_figures=False, log=lambda *a: None, workers=2)
+    assert [r["name"] for r in summary["runs"]] == [f"run{i}" for i in range(1, 8)]
+    for r in summary["runs"]:
+        with (
+            h5py.File(snapshot_paths(tmp_path / r["name"])[-1]) as a,
+            h5py.File(snapshot_paths(study / r["name"])[-1]) as b,
+        ):
+            for k in ("CodeCoordinates", "Velocities", "Densities"):
+                assert np.array_equal(a["PartType0"][k][...], b["PartType0"][k][...]), (r["name"], k)

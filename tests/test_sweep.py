@@ -71,7 +71,7 @@ def same_run(a, b):
     [
         ('base = "missing.toml"\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', "no such run file"),
         ('base = "base.toml"\ncolour = 1\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', "unknown key 'colour'"),
-        ('base = "base.toml"\ncombine = "outer"\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', "allowed: \"product\""),
+        ('base = "base.toml"\ncombine = "outer"\n[[axis]]\nkey = "n"\nvalues = [1.0]\n', 'allowed: "product"'),
         ('base = "base.toml"\n', "at least one [[axis]]"),
         ('base = "base.toml"\n[[axis]]\nkey = "n"\nvalues = []\n', "non-empty list"),
         (
@@ -160,7 +160,9 @@ def _free_port():
 
 def _dask(*args):
     exe = Path(sys.executable).with_name("dask")
-    return subprocess.Popen([str(exe), *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ))
+    return subprocess.Popen(
+        [str(exe), *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ)
+    )
 
 
 def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):

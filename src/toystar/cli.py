@@ -89,13 +89,19 @@ def run(run_file, out, restart, overwrite, no_figures, quiet):
 @click.option("--overwrite", is_flag=True, help="Replace earlier outputs of the study.")
 @click.option("--no-figures", is_flag=True, help="Skip figures and animations.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+@click.option("--workers", type=int, default=None, help="Run the runs on a local dask cluster of N processes.")
 @_guarded
-def study(name, out, overwrite, no_figures, quiet):
+def study(name, out, overwrite, no_figures, quiet, workers):
     """Run a shipped study: "seed" is the report's Table 1 (runs 1-7); "seed-plus" redoes runs 6, 7 and a
     fast head-on collision with adaptive h, viscosity with a switch, the adiabatic gas and Courant steps."""
     from .study import run_study
 
-    summary = run_study(name, out, overwrite=overwrite, progress=not quiet, make_figures=not no_figures, log=click.echo)
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be at least 1")
+    summary = run_study(
+        name, out, overwrite=overwrite, progress=not quiet, make_figures=not no_figures, log=click.echo,
+        workers=workers,
+    )  # fmt: skip
     click.echo(
         f"toystar: study {name}: {len(summary['runs'])} runs, simulations {summary['simulation_seconds']:.2f} s, "
         f"total {summary['total_wall_seconds']:.2f} s -> {out}/summary.json"

@@ -3,6 +3,7 @@ Table 1 ("seed") and the report-physics / full-physics pairs ("seed-plus"),
 their figures and a summary."""
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -22,59 +23,102 @@ def _thermal(snap):
     return float(np.sum(snap.mass * snap.u)) if snap.u is not None else None
 
 
-def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=print):
+def _one_run(run_file, folder, run_name, progress=False, make_figures=True, threads=None):
+    """Run one study run into ``folder`` (a fresh run), make its figures;
+    returns (its summary entry, its profile for figure 4 or None). A task of
+    the executor with ``workers`` (``threads``: the loops' threads there)."""
+    cfg = load_config(run_file)
+    if threads is not None:
+        cfg = cfg.model_copy(update={"threads": int(threads)})
+    sim, result = start_run(cfg, folder, overwrite=True, progress=progress, desc=run_name)
+    if not result["completed"]:
+        raise KeyboardInterrupt
+    entry = {
+        "name": run_name,
+        "description": cfg.description,
+        "kernel": cfg.kernel,
+        "neighbours": cfg.neighbours,
+        "n_particles": cfg.n_particles,
+        "steps": sim.step_number,
+        "dt": cfg.dt,
+        "t_end": sim.time,
+        "smoothing_length": sim.h,
+        "gravity": sim.gravity,
+        "wall_seconds": round(result["wall_seconds"], 4),
+    }
+    final = read_snapshot(snapshot_paths(folder)[-1])
+    first = read_snapshot(snapshot_paths(folder)[0])
+    profile = None
+    if run_name.startswith("headon"):
+        entry["interpenetration"] = interpenetration(final)
+    entry["thermal_energy"] = [_thermal(first), _thermal(final)]
+    if has_exact_profile(cfg):
+        R = cfg.body[0].radius
+        entry["l1_density_error"] = l1_density_error(final.pos, final.mass, final.rho, sim.gravity, R, cfg.k, cfg.n)
+        profile = (final, sim.gravity, R, cfg.k, cfg.n, f"{run_name}: {cfg.kernel}")
+    if make_figures:
+        t0 = time.perf_counter()
+        figures.run_figures(folder, snapshot_paths(folder), cfg, sim.gravity, run_name)
+        entry["figure_seconds"] = round(time.perf_counter() - t0, 3)
+    return entry, profile
+
+
+def _log_entry(entry, log):
+    msg = f"{entry['name']}: N = {entry['n_particles']}, {entry['steps']} steps, {entry['wall_seconds']:.2f} s"
+    if "interpenetration" in entry:
+        msg += f", interpenetration {entry['interpenetration']:.1%}"
+    if "l1_density_error" in entry:
+        msg += f", L1 density error {entry['l1_density_error']:.4f}"
+    log(msg)
+
+
+def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=print, workers=None):
     """Run every run file of study ``name`` into ``out/runN``; write ``out/summary.json``.
 
     Returns the summary dictionary: ``runs``, a list of objects with
     ``name``, ``kernel``, ``n_particles``, ``steps``, ``wall_seconds``
     (simulation only), ``figure_seconds``, and for runs that relax to the
     exact profile (one body, damping, eq. 22 gravity: runs 4 and 5)
-    ``l1_density_error``.
+    ``l1_density_error``. ``workers``: run the runs (and their figures) as
+    tasks on a LocalCluster of that many worker processes (the executor of
+    ``toystar sweep``); results are the same as one after another.
     """
     out = Path(out)
-    configs = [(Path(str(f)).stem, load_config(f)) for f in study_files(name)]
-    for run_name, _ in configs:
+    files = [(Path(str(f)).stem, f) for f in study_files(name)]
+    for run_name, f in files:
+        load_config(f)  # (every run file valid before anything runs)
         prepare_folder(out / run_name, overwrite)
     t_all = time.perf_counter()
-    runs, profiles = [], []
-    for run_name, cfg in configs:
-        folder = out / run_name
-        sim, result = start_run(cfg, folder, overwrite=True, progress=progress, desc=run_name)
-        if not result["completed"]:
-            raise KeyboardInterrupt
-        entry = {
-            "name": run_name,
-            "description": cfg.description,
-            "kernel": cfg.kernel,
-            "neighbours": cfg.neighbours,
-            "n_particles": cfg.n_particles,
-            "steps": sim.step_number,
-            "dt": cfg.dt,
-            "t_end": sim.time,
-            "smoothing_length": sim.h,
-            "gravity": sim.gravity,
-            "wall_seconds": round(result["wall_seconds"], 4),
-        }
-        final = read_snapshot(snapshot_paths(folder)[-1])
-        first = read_snapshot(snapshot_paths(folder)[0])
-        if run_name.startswith("headon"):
-            entry["interpenetration"] = interpenetration(final)
-        entry["thermal_energy"] = [_thermal(first), _thermal(final)]
-        if has_exact_profile(cfg):
-            R = cfg.body[0].radius
-            entry["l1_density_error"] = l1_density_error(final.pos, final.mass, final.rho, sim.gravity, R, cfg.k, cfg.n)
-            profiles.append((final, sim.gravity, R, cfg.k, cfg.n, f"{run_name}: {cfg.kernel}"))
-        if make_figures:
-            t0 = time.perf_counter()
-            figures.run_figures(folder, snapshot_paths(folder), cfg, sim.gravity, run_name)
-            entry["figure_seconds"] = round(time.perf_counter() - t0, 3)
-        runs.append(entry)
-        msg = f"{run_name}: N = {cfg.n_particles}, {sim.step_number} steps, {result['wall_seconds']:.2f} s"
-        if "interpenetration" in entry:
-            msg += f", interpenetration {entry['interpenetration']:.1%}"
-        if "l1_density_error" in entry:
-            msg += f", L1 density error {entry['l1_density_error']:.4f}"
-        log(msg)
+    results = []
+    if workers:
+        from distributed import as_completed
+
+        from .sweep import _client
+
+        client, cluster = _client(workers)
+        try:
+            n = max(1, len(client.scheduler_info()["workers"]))
+            threads = max(1, (os.cpu_count() or 1) // n)
+            futures = {
+                client.submit(
+                    _one_run, str(f), out / run_name, run_name, False, make_figures, threads,
+                    key=f"toystar-study-{run_name}", retries=2, pure=False,
+                ): i
+                for i, (run_name, f) in enumerate(files)
+            }  # fmt: skip
+            results = [None] * len(files)
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                _log_entry(results[futures[fut]][0], log)
+        finally:
+            client.close()
+            cluster.close()
+    else:
+        for run_name, f in files:
+            results.append(_one_run(f, out / run_name, run_name, progress, make_figures))
+            _log_entry(results[-1][0], log)
+    runs = [entry for entry, _ in results]
+    profiles = [p for _, p in results if p is not None]
     if make_figures and profiles:
         figures.figure4(profiles, out / "figure4.png")
     if make_figures:
