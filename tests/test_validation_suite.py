@@ -59,3 +59,13 @@ def test_cli_writes_the_folder(tmp_path):
     assert r.returncode == 0 and "PASS" in r.stdout
     assert (tmp_path / "validation.json").exists() and (tmp_path / "energy.png").exists()
     assert set(GROUPS) >= {"equilibria", "modes", "kernels", "sod", "collision", "energy"}
+
+
+def test_convergence_series_on_the_dask_executor_equal_the_in_process_ones():
+    """toystar validate --workers: the Sod series' runs as tasks of a
+    LocalCluster give the same numbers, bit for bit, as in this process."""
+    _, here = run_suite(quick=True, echo=lambda *a: None, groups=["sod"])
+    _, there = run_suite(quick=True, echo=lambda *a: None, groups=["sod"], workers=2)
+    assert [c.name for c in here] == [c.name for c in there]
+    for a, b in zip(here, there, strict=True):
+        assert a.measured == b.measured and a.details == b.details and b.passed

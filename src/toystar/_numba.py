@@ -24,13 +24,17 @@ inline = numba.njit(cache=True, fastmath=False, inline="always")
 prange = numba.prange
 
 
+#: the most threads a run may take in this process (None: all of numba's); a
+#: worker of a sweep's cluster sets it to its share of the cores
+MAX_THREADS = None
+
+
 def set_threads(n: int) -> int:
-    """Set the number of threads of the parallel loops; 0 means all cores.
+    """Set the number of threads of the parallel loops; 0 means all cores
+    (or :data:`MAX_THREADS`, when set).
 
     Returns the number of threads in use.
     """
-    if n and n > 0:
-        numba.set_num_threads(min(int(n), numba.config.NUMBA_NUM_THREADS))
-    else:
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    top = numba.config.NUMBA_NUM_THREADS if MAX_THREADS is None else min(MAX_THREADS, numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(min(int(n), top) if n and n > 0 else top)
     return numba.get_num_threads()

@@ -329,17 +329,21 @@ def sweep(sweep_file, out, workers, scheduler, overwrite, quiet):
     help="Folder for validation.json, validation.md (the table) and one figure per group.",
 )  # fmt: skip
 @click.option("--group", "groups", multiple=True, help="Run only this group (repeatable): equilibria, modes, ...")
+@click.option("--workers", type=int, default=None, help="Run the convergence series on a local dask cluster.")
 @_guarded
-def validate(quick, as_json, out, groups):
+def validate(quick, as_json, out, groups, workers):
     """Check toystar against exact solutions: equilibria, linear modes, Sod, collisions, energy order."""
     from .validation import GROUPS, run_suite
 
     unknown = [g for g in groups if g not in GROUPS]
     if unknown:
         raise click.BadParameter(f"{unknown[0]!r}; allowed: {', '.join(GROUPS)}", param_hint="--group")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be at least 1")
     ok, cases = run_suite(
-        quick=quick, out=out, echo=(lambda *a: None) if as_json else click.echo, groups=groups or None
-    )
+        quick=quick, out=out, echo=(lambda *a: None) if as_json else click.echo, groups=groups or None,
+        workers=workers,
+    )  # fmt: skip
     if as_json:
         from .validation import _json_default
 

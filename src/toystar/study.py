@@ -3,7 +3,6 @@ Table 1 ("seed") and the report-physics / full-physics pairs ("seed-plus"),
 their figures and a summary."""
 
 import json
-import os
 import time
 from pathlib import Path
 
@@ -93,15 +92,14 @@ def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=
     if workers:
         from distributed import as_completed
 
-        from .sweep import _client
+        from .sweep import _client, with_threads, worker_threads
 
         client, cluster = _client(workers)
         try:
-            n = max(1, len(client.scheduler_info()["workers"]))
-            threads = max(1, (os.cpu_count() or 1) // n)
+            threads = worker_threads(client)
             futures = {
                 client.submit(
-                    _one_run, str(f), out / run_name, run_name, False, make_figures, threads,
+                    with_threads, threads, _one_run, str(f), out / run_name, run_name, False, make_figures, threads,
                     key=f"toystar-study-{run_name}", retries=2, pure=False,
                 ): i
                 for i, (run_name, f) in enumerate(files)

@@ -144,13 +144,12 @@ def load_sweep(path) -> Sweep:
 def run_task(folder, threads):
     """Run, continue or report the run folder ``folder`` (a task on a
     worker): returns its row of sweep.csv without the axis values."""
-    import numba
-
+    from . import _numba
     from .io.output import read_diagnostics, snapshot_paths
     from .runner import restart_run, start_run
 
     folder = Path(folder)
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    _numba.MAX_THREADS = int(threads)
     t0 = time.perf_counter()
     state = _state(folder)
     if state == "done":
@@ -241,6 +240,27 @@ def prepare(sweep, out, overwrite=False, threads=1):
     return folders
 
 
+def with_threads(threads, fn, *args):
+    """``fn(*args)`` with this process's runs capped at ``threads`` threads (a
+    task on a worker: the NUMBA_NUM_THREADS of the worker's environment is
+    not always in force, as numba may be imported before it is set)."""
+    import numba
+
+    from . import _numba
+
+    _numba.MAX_THREADS = int(threads)
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    return fn(*args)
+
+
+def worker_threads(client, scheduler=None):
+    """Threads for each run on ``client``'s workers: cores / workers on a local cluster, 1 on a scheduler's."""
+    if scheduler is not None:
+        return 1
+    n = max(1, len(client.scheduler_info()["workers"]))
+    return max(1, (os.cpu_count() or 1) // n)
+
+
 def _client(workers=None, scheduler=None):
     """A dask client: to ``scheduler``, or to a new LocalCluster of
     ``workers`` processes (default: the cores) with one thread each."""
@@ -251,6 +271,8 @@ def _client(workers=None, scheduler=None):
     if scheduler is not None:
         return Client(scheduler, timeout="30s"), None
     n = workers or os.cpu_count() or 1
+    # (each task caps its runs' threads itself, with_threads / run_task: an environment variable
+    # would reach numba too late in a spawned worker, and changing it later breaks numba's compiler)
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster), cluster
 
@@ -266,8 +288,7 @@ def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress
     t0 = time.perf_counter()
     client, cluster = _client(workers, scheduler)
     try:
-        n_workers = max(1, len(client.scheduler_info()["workers"]))
-        threads = max(1, (os.cpu_count() or 1) // n_workers) if scheduler is None else 1
+        threads = worker_threads(client, scheduler)
         folders = prepare(sweep, out, overwrite, threads)
         start_seconds = time.perf_counter() - t0
         futures = {

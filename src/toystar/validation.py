@@ -121,11 +121,51 @@ def _order(ns, errors):
     return v.order(ns, errors) if len(ns) > 1 else None
 
 
+#: the dask client of run_suite(workers=...) while it runs (None: in this process)
+_EXECUTOR = None
+
+
+def _series(fn, args):
+    """[fn(*a) for a in args]: in this process, or as tasks of the executor
+    (the points of a convergence series are independent runs)."""
+    if _EXECUTOR is None:
+        return [fn(*a) for a in args]
+    from .sweep import with_threads, worker_threads
+
+    threads = worker_threads(_EXECUTOR)
+    futures = [_EXECUTOR.submit(with_threads, threads, fn, *a, pure=False, retries=1) for a in args]
+    return [f.result() for f in futures]
+
+
+def _equilibrium_point(dim, n, state):
+    """L1 of the relaxed adaptive-h star of n particles (and, with ``state``, its particles for the figure)."""
+    err = v.equilibrium_l1("cubic", n, dim=dim, smoothing="adaptive")
+    if not state:
+        return err, None
+    sim = v.relaxed_star(dim, n, "cubic", "adaptive")
+    return err, {"pos": sim.p.pos.copy(), "mass": sim.p.mass.copy(), "rho": sim.p.rho.copy(), "g": sim.gravity}
+
+
+def _mode_errors(dim, n, kernel, modes):
+    """(relative error, omega, omega_exact, t, q) of each mode (l, k) of
+    ``modes`` on one relaxed star (one task: the modes share its relaxation)."""
+    out = []
+    for l, k in modes:
+        w, w0, t, q = v.linear_mode(dim, l, k, n, kernel)
+        out.append((w / w0 - 1.0, w, w0, t, q))
+    return out
+
+
 def equilibria(plan):
     """L1 density errors of adaptive-h equilibria (cubic spline) in 1, 2, 3D."""
     cases, data = [], {}
-    for dim, ns in plan["equilibria"].items():
-        errs = [v.equilibrium_l1("cubic", n, dim=dim, smoothing="adaptive") for n in ns]
+    series = {dim: ns for dim, ns in plan["equilibria"].items()}
+    points = _series(_equilibrium_point, [(dim, n, n == ns[-1]) for dim, ns in series.items() for n in ns])
+    results = iter(points)
+    for dim, ns in series.items():
+        got = [next(results) for _ in ns]
+        errs = [e for e, _ in got]
+        state = got[-1][1]
         p = _order(ns, errs)
         tol = EQUILIBRIUM_TOLERANCE[dim]
         # 1D: a floor of 0.11% of rho_c at every N (a uniform offset: not yet understood), so only bounded
@@ -145,9 +185,7 @@ def equilibria(plan):
                 details={"N": list(ns), "L1": errs},
             )
         )
-        sim = v.relaxed_star(dim, ns[-1], "cubic", "adaptive")
-        data[dim] = {"N": list(ns), "L1": errs, "pos": sim.p.pos.copy(), "mass": sim.p.mass.copy(),
-                     "rho": sim.p.rho.copy(), "g": sim.gravity}  # fmt: skip
+        data[dim] = {"N": list(ns), "L1": errs, **state}
     return cases, data
 
 
@@ -156,13 +194,17 @@ def linear_modes(plan):
     from .exact.modes import mode_omega
 
     cases, data = [], {}
+    work = [(dim, n, "cubic", tuple(MODES[dim])) for dim, ns in plan["modes"].items() for n in ns]
+    results = {}
+    for (dim, n, _, modes), got in zip(work, _series(_mode_errors, work), strict=True):
+        for (l, k), g in zip(modes, got, strict=True):
+            results[(dim, l, k, n, "cubic")] = g
     for dim, ns in plan["modes"].items():
         data[dim] = {}
         for l, k in MODES[dim]:
-            errs = []
-            for n in ns:
-                w, w0, t, q = v.linear_mode(dim, l, k, n, "cubic")
-                errs.append(w / w0 - 1.0)
+            got = [results[(dim, l, k, n, "cubic")] for n in ns]
+            errs = [g[0] for g in got]
+            _, w, w0, t, q = got[-1]
             tol = mode_tolerance(l, k, dim)
             cases.append(
                 Case(
@@ -187,15 +229,17 @@ def kernel_modes(plan):
     """Three 2D modes for each compact kernel, at growing N."""
     cases, data = [], {}
     ns = plan["kernel_sizes"]
+    work = [(2, n, kernel, tuple(KERNEL_MODES)) for kernel in plan["kernels"] for n in ns]
+    results = {}
+    for (_, n, kernel, modes), got in zip(work, _series(_mode_errors, work), strict=True):
+        for (l, k), g in zip(modes, got, strict=True):
+            results[(2, l, k, n, kernel)] = g
     for kernel in plan["kernels"]:
         data[kernel] = {}
         worst = 0.0
         table = {}
         for l, k in KERNEL_MODES:
-            errs = []
-            for n in ns:
-                w, w0, _, _ = v.linear_mode(2, l, k, n, kernel)
-                errs.append(w / w0 - 1.0)
+            errs = [results[(2, l, k, n, kernel)][0] for n in ns]
             table[f"{l},{k}"] = errs
             data[kernel][(l, k)] = errs
             worst = max(worst, abs(errs[-1]))
@@ -241,7 +285,7 @@ def breathing_fixed_h(plan):
 def sod_cases(plan):
     """The Sod shock tube at two or three resolutions."""
     ns = plan["sod"]
-    runs = [v.sod(n) for n in ns]
+    runs = _series(v.sod, [(n,) for n in ns])
     cases = []
     bounds = {"rho": 0.01, "v": 0.02, "P": 0.012}
     for q in ("rho", "v", "P"):
@@ -349,10 +393,25 @@ def markdown_table(cases) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_suite(quick=False, out=None, echo=print, groups=None):
+def run_suite(quick=False, out=None, echo=print, groups=None, workers=None):
     """Run the validation groups (all, or the names in ``groups``); with
-    ``out`` write validation.json, validation.md and the figures there.
-    Returns (all passed, list of :class:`Case`)."""
+    ``out`` write validation.json, validation.md and the figures there;
+    ``workers``: the points of the convergence series (equilibria, modes,
+    kernels, Sod) run as tasks of a LocalCluster of that many processes
+    (the executor of ``toystar sweep``). Returns (all passed, list of
+    :class:`Case`)."""
+    global _EXECUTOR
+    if workers:
+        from .sweep import _client
+
+        client, cluster = _client(workers)
+        _EXECUTOR = client
+        try:
+            return run_suite(quick, out, echo, groups)
+        finally:
+            _EXECUTOR = None
+            client.close()
+            cluster.close()
     plan = PLANS["quick" if quick else "full"]
     out = Path(out) if out is not None else None
     if out is not None:
