@@ -187,14 +187,23 @@ def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
             [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(out), "--scheduler", address, "-q"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
-        killed = False
+        from distributed import Client
+
+        watcher = Client(address, timeout="30s")
+        killed = None
         deadline = time.time() + 240
-        while time.time() < deadline and sweep.poll() is None and not killed:
+        while time.time() < deadline and sweep.poll() is None and killed is None:
             runs = sorted((out / "runs").glob("*")) if (out / "runs").exists() else []
-            if any(2 < len(snapshot_paths(r)) < 18 for r in runs):
-                workers[0].send_signal(signal.SIGKILL)
-                killed = True
+            partial = [r.name for r in runs if 2 < len(snapshot_paths(r)) < 18]
+            if partial:
+                for worker, keys in watcher.processing().items():
+                    if f"toystar-run-{partial[0]}" in keys:  # the worker running that run
+                        pid = watcher.run(os.getpid, workers=[worker])[worker]
+                        os.kill(pid, signal.SIGKILL)
+                        killed = partial[0]
+                        break
             time.sleep(0.05)
+        watcher.close()
         assert killed, "no run was seen part-way"
         stdout, stderr = sweep.communicate(timeout=300)
         assert sweep.returncode == 0, stderr
@@ -204,6 +213,7 @@ def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
             p.wait()
     rows = table(out)
     assert all(r["status"].startswith("done") for r in rows)
-    assert any(r["status"] == "done (continued)" for r in rows), rows  # the killed run went on from its snapshot
+    status = {r["name"]: r["status"] for r in rows}
+    assert status[killed] == "done (continued)", rows  # the killed run went on from its snapshot
     for r in rows:
         assert same_run(out / "runs" / r["name"], folder / "out" / "runs" / r["name"])
