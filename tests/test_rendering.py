@@ -148,7 +148,7 @@ def test_render_agrees_with_sarracen(dim, rng):
     particles and pixels: the maximum difference below 1e-4 of the peak (its
     exact kernel against toystar's table, and toystar's mass conservation;
     pixels 4-10x smaller than h)."""
-    s = random_star(dim, 4000, rng)
+    s = random_star(dim, 4000 if dim == 2 else 1500, rng)  # (sarracen's 3D projection is slow)
     r = R.render(s, "rho", 160, project="z" if dim == 3 else None)
     sarracen, sdf = _sarracen_frame(s)
     x0, x1, y0, y1 = r.extent

@@ -217,3 +217,27 @@ def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
     assert status[killed] == "done (continued)", rows  # the killed run went on from its snapshot
     for r in rows:
         assert same_run(out / "runs" / r["name"], folder / "out" / "runs" / r["name"])
+
+
+def test_ctrl_c_stops_a_sweep_cleanly(tmp_path):
+    """SIGINT to toystar sweep: exit 130 with a message, no worker left
+    running, and the same command afterwards finishes the sweep."""
+    path = write(tmp_path, steps=2000)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(out), "--workers", "2", "-q"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(
+        len(snapshot_paths(r)) > 2 for r in (out / "runs").glob("*") if (out / "runs").exists()
+    ):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "rerunning the sweep continues" in stdout + stderr
+    time.sleep(1.0)
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert str(out) not in ps  # no run of this sweep is still going
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert all(r["status"].startswith("done") for r in table(out))
