@@ -222,7 +222,7 @@ def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
 def test_ctrl_c_stops_a_sweep_cleanly(tmp_path):
     """SIGINT to toystar sweep: exit 130 with a message, no worker left
     running, and the same command afterwards finishes the sweep."""
-    path = write(tmp_path, steps=2000)
+    path = write(tmp_path, steps=1000)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(out), "--workers", "2", "-q"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
