@@ -13,7 +13,7 @@ velocities (vx, ...), m, h, density, u and pressure and so can render. The
 file written here has those three header lines.
 """
 
-import os
+import io
 from pathlib import Path
 
 import numpy as np
@@ -45,17 +45,12 @@ def _gamma(raw):
 
 
 def _atomic_write(path, write):
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "w") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write the text that ``write(file)`` produces to ``path`` atomically."""
+    from .io.output import atomic_write_text
+
+    buf = io.StringIO()
+    write(buf)
+    atomic_write_text(path, buf.getvalue())
 
 
 def _rows(f, data, sep):
