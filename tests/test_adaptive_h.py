@@ -91,11 +91,11 @@ def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
     m = np.ones(3)
     rho = np.array([1.0 - 1e-16, 0.5, 2.0])  # m (eta / h)^2 = 1 with eta = 1
     drho = np.full(3, 1.0)
-    lo, hi, new = np.zeros(3), np.full(3, np.inf), np.empty(3)
-    count = newton(h, m, rho, drho, 1.0, 1e-4, 10.0, lo, hi, new)
-    assert new[0] == 1.0 and count == 2
+    lo, hi, active = np.zeros(3), np.full(3, np.inf), np.zeros(3, dtype=bool)
+    count = newton(h, m, rho, drho, 1.0, 1e-4, 10.0, lo, hi, active)
+    assert h[0] == 1.0 and count == 2 and active.tolist() == [False, True, True]
     # too little mass in the kernel: h grows; too much: h shrinks (Newton: h - f / f')
-    assert new[1] == pytest.approx(1.0 + 0.5 / 3.0) and new[2] == pytest.approx(1.0 - 1.0 / 3.0)
+    assert h[1] == pytest.approx(1.0 + 0.5 / 3.0) and h[2] == pytest.approx(1.0 - 1.0 / 3.0)
 
 
 def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):

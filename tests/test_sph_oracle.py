@@ -97,3 +97,28 @@ def test_pair_once_refuses_what_it_cannot_do(rng):
         sph.evaluate(pos, m, h, "gaussian", 2, pair_once=True)
     with pytest.raises(ValueError, match="reach 1"):
         sph.evaluate(pos, m, h, "cubic", 2, reach=2, pair_once=True)
+
+
+LARGE_CASES = [("cubic", dim, True) for dim in (1, 2, 3)] + [
+    (name, dim, False) for name in ("cubic", "gaussian") for dim in (1, 2, 3)
+]
+
+
+@pytest.mark.parametrize("name,dim,pair_once", LARGE_CASES)
+def test_large_particles_equal_oracle(name, dim, pair_once, rng):
+    # h spread over a factor of 10 (a star's centre to its edge) and cells
+    # following the median h: half the particles are large (their radius
+    # reaches past the stencil) and take the wide stencil and the large
+    # particles' grid (toystar.neighbours.cells.large_grid)
+    kernel = KERNELS[name]
+    n = 600
+    pos, m, _ = _random_particles(rng, n, dim, False)
+    h = 0.04 * (300 / n) ** (1 / dim) * np.exp(rng.uniform(0.0, math.log(10.0), n))
+    cutoff = kernel.support if kernel.support is not None else 3.0
+    perm, rho, P, acc = sph.evaluate(pos, m, h, name, dim, cutoff, pair_once=pair_once, cell_quantile=0.5)
+    rho_o = oracle.density(pos, m, h, kernel, dim, cutoff)[perm]
+    np.testing.assert_allclose(rho, rho_o, rtol=1e-12)
+    acc_o = oracle.pressure_acceleration(pos, m, h, eos.pressure(rho_o, 0.1, 1.0), rho_o, kernel, dim, cutoff)[perm]
+    np.testing.assert_allclose(acc[:, :dim], acc_o, rtol=0, atol=1e-12 * np.abs(acc_o).max())
+    mp = m[perm][:, None]
+    assert np.abs((mp * acc).sum(0)).max() < 1e-14 * (mp * np.abs(acc)).sum()

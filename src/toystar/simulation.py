@@ -20,7 +20,7 @@ from .forces import add_external, external_potential
 from .initial_conditions import file_particles, make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
-from .neighbours.cells import sort_by_cell
+from .neighbours.cells import cell_side, sort_by_cell
 from .sph.build import Traversal, build
 from .sph.schemes import SCHEMES
 
@@ -99,9 +99,7 @@ class Simulation:
         #: cap of an adaptive h (``h_max``: 10 times the largest starting h)
         self.h_max = cfg.h_max if cfg.adaptive_h else self._hmax
         self.reach = self.REACH[self.compact]
-        self._cell_size = (
-            math.inf if cfg.neighbours == "all_pairs" else self.cutoff * float(self.p.h.max()) / self.reach
-        )
+        self._cell_size = math.inf if cfg.neighbours == "all_pairs" else cell_side(self.p.h, self.cutoff, self.reach)
         # each pair once (sph.traversal.density_pairs) where it applies: a
         # compact kernel, the cell list, and more than one row of cells to
         # share between threads (2D, 3D); 2x faster than the gather loops there
@@ -197,7 +195,11 @@ class Simulation:
     REACH = {True: 1, False: 2}
 
     def cell_size(self, p=None):
-        """Smallest cell side: (interaction radius) / reach; inf for all pairs."""
+        """Smallest cell side (:func:`toystar.neighbours.cells.cell_side`): the
+        interaction radius of a high quantile of h over the reach; inf for
+        all pairs. An adaptive h takes it from ``p``'s current h."""
+        if self.cfg.adaptive_h and p is not None and math.isfinite(self._cell_size):
+            return cell_side(p.h, self.cutoff, self.reach)
         return self._cell_size
 
     def accelerate(self, p, lag=0.0):
@@ -248,42 +250,38 @@ class Simulation:
 
     def _solve_h(self, p, dt=0.0):
         """h_i = eta (m_i / rho_i)^(1/d) with the density, by Newton-Raphson
-        sweeps of the density loop (:func:`toystar.sph.schemes.standard.newton_h`);
-        cells follow the largest h. Returns the traversal of the converged h.
+        sweeps of the density loop (:func:`toystar.sph.schemes.standard.newton_h`).
+        Returns the traversal of the converged h.
 
         The sweeps start from h predicted over the ``dt`` since the last
         evaluation with that evaluation's div v: dh/dt = (h / d) div v (from
         h ~ rho^(-1/d) and the continuity equation), the factor clipped to
-        [0.5, 2]. ``last_sweeps`` counts the sweeps taken."""
+        [0.5, 2]. The first sweep sorts the particles into cells of that h
+        (:meth:`cell_size`) and sums every density; a later sweep takes the
+        same cells and sums only the particles not converged yet (a density
+        depends on its own h alone), about 5% of them. ``last_sweeps``
+        counts the sweeps taken."""
         n = p.n
         if dt > 0.0 and p.divv is not None:
             np.multiply(p.h, np.clip(1.0 + dt * p.divv / self.dim, 0.5, 2.0), out=p.h)
             np.minimum(p.h, self.h_max, out=p.h)
-        lo, hi, h_new = np.zeros(n), np.full(n, math.inf), np.empty(n)
-        cell = 0.0
+        lo, hi, active = np.zeros(n), np.full(n, math.inf), np.zeros(n, dtype=np.bool_)
+        t = self._traversal(p, self.cell_size(p), (lo, hi))
+        self.scheme.density(t, p, self._work, self.cfg)
         for sweep in range(self.H_ITERATIONS):
-            need = self.cutoff * float(p.h.max()) / self.reach
-            if need > cell:
-                cell = need
-                t = self._traversal(p, cell, (lo, hi))
-            else:
-                t = Traversal(
-                    self.loops, t.x, t.y, t.z, p.mass, p.h, (t.start, t.lo, t.nc, t.cs), self.reach, self.cutoff,
-                    self.pair_once, self._axyz,
-                )  # fmt: skip
-            self.scheme.density(t, p, self._work, self.cfg)
             unconverged = self.loops.scheme.newton_h(
-                p.h, p.mass, p.rho, self._work["drho_dh"], self.cfg.eta, self.H_TOLERANCE, self.h_max, lo, hi, h_new
+                p.h, p.mass, p.rho, self._work["drho_dh"], self.cfg.eta, self.H_TOLERANCE, self.h_max, lo, hi, active
             )
             self.last_sweeps = sweep + 1
             if unconverged == 0:
                 return t
-            p.h[:] = h_new
-        bad = np.abs(h_new - p.h) > self.H_TOLERANCE * p.h
-        ids = p.ids[bad][:10].tolist()
+            if sweep + 1 < self.H_ITERATIONS:
+                t = t.with_h(p.h)
+                self.scheme.density(t, p, self._work, self.cfg, subset=np.flatnonzero(active))
+        ids = p.ids[active][:10].tolist()
         raise NumericalError(
             f"the smoothing length did not converge in {self.H_ITERATIONS} sweeps at step {self.step_number} "
-            f"(t = {self.time:g}) for {int(bad.sum())} particles (ids {ids}; h = {p.h[bad][:3].tolist()}); "
+            f"(t = {self.time:g}) for {int(active.sum())} particles (ids {ids}; h = {p.h[active][:3].tolist()}); "
             "likely cause: particles on top of each other or a density far from smooth"
         )
 

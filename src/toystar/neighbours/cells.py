@@ -18,6 +18,15 @@ so each row of the stencil is a single range of particles: with reach 1,
 
 An infinite ``cell_size`` puts every particle in one cell: the same loops then
 visit all pairs (the report's exact Gaussian).
+
+With a smoothing length per particle the cells follow a high quantile of h
+(:func:`cell_side`), not the largest h: an adaptive h spans a factor of 10 or
+more between a star's centre and its edge (and 100 for the spray of a
+collision), and cells sized for the largest would hand the typical particle
+(largest / typical)^d times the candidates it needs. The few *large*
+particles whose radius reaches past the stencil (h above :func:`large_cut`)
+get a wider stencil for their own sums and a grid of their own
+(:func:`large_grid`) for the sums of the others (:mod:`toystar.sph.traversal`).
 """
 
 import math
@@ -217,3 +226,58 @@ def neighbour_counts(pos, radius, dim):
     out = np.empty_like(counts)
     out[perm] = counts
     return out
+
+
+#: with a smoothing length per particle, cells follow this quantile of h
+#: (measured on disc2d-full at N = 1e6: see benchmarks/RESULTS.md)
+CELL_QUANTILE = 0.95
+#: particles sampled for the quantile (evenly in the cell order)
+_QUANTILE_SAMPLE = 8192
+#: relative margin between a small particle's radius and its stencil, far
+#: above the rounding of the cell coordinates
+_MARGIN = 1e-9
+
+
+def cell_side(h, cutoff, reach, quantile=CELL_QUANTILE):
+    """Cell side for radii ``cutoff * h`` searched ``reach`` cells wide.
+
+    One h for all: cutoff h / reach. Else the same of the ``quantile`` of h
+    (estimated from an even sample of the particles; 1 takes the largest),
+    widened by a relative 1e-9 so that a particle at the quantile is small
+    (:func:`large_cut`) by a margin above rounding. inf for all pairs.
+    """
+    if not math.isfinite(cutoff):
+        return math.inf
+    hmax = float(h.max())
+    if float(h.min()) == hmax:
+        return cutoff * hmax / reach
+    if quantile >= 1.0:
+        hq = hmax
+    else:
+        sample = h[:: max(1, len(h) // _QUANTILE_SAMPLE)]
+        hq = float(np.quantile(sample, quantile))
+    return cutoff * hq / reach * (1.0 + _MARGIN)
+
+
+def large_cut(cs, reach, cutoff):
+    """The largest h of a *small* particle: one whose radius cutoff h lies
+    within ``reach`` cells of side ``cs`` (by a relative 1e-10, above the
+    rounding of cell coordinates). inf for one cell."""
+    if not math.isfinite(cs):
+        return math.inf
+    return cs * reach / cutoff / (1.0 + 0.1 * _MARGIN)
+
+
+def large_grid(x, y, z, h, large, dim, cutoff):
+    """The grid of the large particles ``large`` (indices, ascending): cells
+    of side cutoff * (their largest h), searched with reach 1.
+
+    Returns ``(bidx, bstart, blo, bnc, bcs)``: ``bidx`` the indices in that
+    grid's cell order, the rest as :func:`sort_by_cell` returns them (an
+    empty grid when there are none).
+    """
+    if len(large) == 0:
+        return np.empty(0, np.int64), np.zeros(2, np.int64), np.zeros(3), np.ones(3, np.int64), math.inf
+    pos = np.stack((x[large], y[large], z[large]), axis=1)
+    perm, start, lo, nc, cs = sort_by_cell(pos, dim, cutoff * float(h[large].max()), 4 * len(large) + 64)
+    return np.ascontiguousarray(large[perm]), start, lo, nc, float(cs)

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..kernels import get_kernel
-from ..neighbours.cells import sort_by_cell
+from ..neighbours.cells import CELL_QUANTILE, cell_side, sort_by_cell
 from .build import Traversal, build
 from .schemes import SCHEMES
 
@@ -27,6 +27,7 @@ def evaluate(
     pair_once=False,
     scheme="report",
     standard=None,
+    cell_quantile=None,
 ):
     """Density (eq. 11), pressure (eq. 2) and pressure acceleration (eq. 10).
 
@@ -39,7 +40,9 @@ def evaluate(
     cutoff : interaction radius in units of h; default the kernel's support
         (3 for the Gaussian, inf with ``all_pairs``).
     all_pairs : one cell holding every particle (all pairs visited).
-    reach : stencil half-width in cells (cells of side cutoff * max(h) / reach).
+    reach : stencil half-width in cells (cells of side cutoff * h_q / reach,
+        h_q the ``cell_quantile`` of h; see
+        :func:`toystar.neighbours.cells.cell_side`).
     k, n : polytrope of eq. (2).
     pair_once : use the pair-once loops (compact kernel, reach 1 and the
         cell list only; see :mod:`toystar.sph.traversal`).
@@ -50,6 +53,9 @@ def evaluate(
         ``eos = "adiabatic"``); optional ``balsara``, ``conductivity``
         (default false) and ``gravity`` (0; picks the conductivity's signal
         speed).
+    cell_quantile : the quantile of h the cells follow (default
+        :data:`toystar.neighbours.cells.CELL_QUANTILE`; tests lower it to make
+        many particles large).
 
     Returns
     -------
@@ -70,7 +76,10 @@ def evaluate(
     kern = get_kernel(kernel)
     if cutoff is None:
         cutoff = kern.support if kern.support is not None else (math.inf if all_pairs else 3.0)
-    cell = math.inf if all_pairs else cutoff * float(h.max()) / reach
+    if all_pairs:
+        cell = math.inf
+    else:
+        cell = cell_side(h, cutoff, reach, CELL_QUANTILE if cell_quantile is None else cell_quantile)
     perm, start, lo, nc, cs = sort_by_cell(pos, dim, cell, 4 * npart + 64)
     pos, mass, h = pos[perm], mass[perm], h[perm]
     x, y, z = (np.ascontiguousarray(pos[:, c]) for c in range(3))

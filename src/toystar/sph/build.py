@@ -33,6 +33,7 @@ import numpy as np
 
 from .._numba import SUM_FLAGS
 from ..kernels import get_kernel
+from ..neighbours.cells import large_cut, large_grid
 from . import traversal
 
 _FLAVOURS = {
@@ -63,7 +64,7 @@ def _compile(fn, flavour, globs, tag):
     copy.__qualname__ = f"{fn.__name__}__{tag}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    return numba.njit(cache=True, nogil=True, **_FLAVOURS[flavour])(copy)
+    return numba.njit(cache=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
 
 
 @functools.cache
@@ -87,7 +88,10 @@ class Loops:
 
     name: str
     scheme: types.ModuleType
+    dim: int
+    uniform: bool
     density_gather: object
+    density_subset: object
     force_gather: object
     density_pairs: object
     force_pairs: object
@@ -128,7 +132,10 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool) -> Loop
     return Loops(
         tag,
         ns,
+        int(dim),
+        bool(uniform_h),
         compiled["density_gather"],
+        compiled["density_subset"],
         compiled["force_gather"],
         compiled["density_pairs"],
         compiled["force_pairs"],
@@ -137,7 +144,9 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool) -> Loop
 
 class Traversal:
     """One force evaluation's neighbour structure: the cell-sorted arrays and
-    the grid, and which loop family runs (gather or pair-once).
+    the grid, which loop family runs (gather or pair-once), and the large
+    particles (h above :func:`toystar.neighbours.cells.large_cut`; none with
+    one h for all).
 
     Parameters
     ----------
@@ -162,27 +171,44 @@ class Traversal:
         self.cutoff = float(cutoff) if math.isfinite(cutoff) else math.inf
         self.pair_once = pair_once
         self.work = work
+        self.hcut = math.inf if loops.uniform else large_cut(self.cs, 1 if pair_once else reach, self.cutoff)
+        self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
+        self._large_grid = None
 
-    def density(self, D):
-        """Run the scheme's density loop on its fields ``D`` (a tuple of arrays)."""
+    def with_h(self, h):
+        """The same grid and arrays with new smoothing lengths ``h`` (the
+        particles whose h grew past the cut become large)."""
+        grid = (self.start, self.lo, self.nc, self.cs)
+        return Traversal(
+            self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, self.work
+        )
+
+    def large_grid(self):
+        """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`), built once."""
+        if self._large_grid is None:
+            self._large_grid = large_grid(self.x, self.y, self.z, self.h, self.large, self.loops.dim, self.cutoff)
+        return self._large_grid
+
+    def density(self, D, subset=None):
+        """Run the scheme's density loop on its fields ``D`` (a tuple of
+        arrays); with ``subset`` (indices) for those particles only."""
         lp = self.loops
-        if self.pair_once:
-            lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, D)
+        args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
+        if subset is not None:
+            lp.density_subset(subset, *args, self.reach if not self.pair_once else 1, self.hcut, D)
+        elif self.pair_once:
+            lp.density_pairs(*args, self.hcut, self.large, D)
         else:
-            lp.density_gather(
-                self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs,
-                self.reach, D,
-            )  # fmt: skip
+            lp.density_gather(*args, self.reach, self.hcut, D)
 
     def force(self, F, acc):
         """Run the scheme's force loop on its fields ``F``; ``acc`` (N, 3) gets
         the pair accelerations."""
         lp = self.loops
+        args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
+        B = self.large_grid()
         if self.pair_once:
             ax, ay, az = self.work
-            lp.force_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, F, ax, ay, az, acc)
+            lp.force_pairs(*args, self.hcut, self.large, B, F, ax, ay, az, acc)
         else:
-            lp.force_gather(
-                self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs,
-                self.reach, F, acc,
-            )  # fmt: skip
+            lp.force_gather(*args, self.reach, self.hcut, B, F, acc)

@@ -67,11 +67,33 @@ COMPACT = False
 UNIFORM_H = False
 
 
-def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
+def _reach(hi, cutoff, cs, reach, hcut):
+    """Stencil half-width for a particle of smoothing length ``hi``: ``reach``
+    for a small particle (h_i <= hcut, its radius within ``reach`` cells),
+    else enough cells of side ``cs`` to hold its radius cutoff h_i."""
+    if UNIFORM_H or hi <= hcut:
+        return reach
+    return max(reach, int(math.ceil(cutoff * hi / cs)))
+
+
+def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
     """Density loop, gather form: for every i the scheme's density sums over
     the j with r_ij < cutoff h_i (the kernel's support when ``COMPACT``)."""
     for i in prange(x.shape[0]):
-        _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D)
+        _density_gather_one(
+            i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
+        )
+
+
+def density_subset(idx, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
+    """:func:`density_gather` for the particles ``idx`` only (the others'
+    fields are left as they are): the later sweeps of an adaptive h, and the
+    large particles of :func:`density_pairs`."""
+    for k in prange(idx.shape[0]):
+        i = idx[k]
+        _density_gather_one(
+            i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
+        )
 
 
 def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
@@ -105,15 +127,18 @@ def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reac
     S.density_finish(i, hi, D)
 
 
-def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc):
+def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc):
     """Force loop, gather form: for every i the pairs with
     r_ij < cutoff max(h_i, h_j); each side's kernel gradient is cut at its
-    own h. ``acc`` (N, 3) is overwritten with the pair accelerations."""
+    own h. ``acc`` (N, 3) is overwritten with the pair accelerations.
+    Partners come from the cell list when both particles are small
+    (h <= ``hcut``) and from the large particles' grid ``B`` (see
+    :func:`_force_large`) otherwise."""
     for i in prange(x.shape[0]):
-        _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc)
+        _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc)
 
 
-def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, F, acc):
+def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc):
     """Particle i of :func:`force_gather`."""
     sig = K.sigma(DIM)
     xi = x[i]
@@ -124,7 +149,7 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
     norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
     rci2 = (cutoff * hi) ** 2
     g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(hi, cutoff, cs, reach, hcut))
     ci = S.force_start(i, F)
     s = S.force_zero()
     ax = 0.0
@@ -148,8 +173,9 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
                         ay -= m[j] * g * dy
                         az -= m[j] * g * dz
                 else:
-                    rcj2 = (cutoff * h[j]) ** 2
-                    if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
+                    hj = h[j]
+                    rcj2 = (cutoff * hj) ** 2
+                    if (r2 < rci2 or r2 < rcj2) and r2 > 0.0 and hj <= hcut:
                         r = math.sqrt(r2)
                         inv_r = 1.0 / r
                         fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
@@ -159,12 +185,114 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
                         ax -= m[j] * g * dx
                         ay -= m[j] * g * dy
                         az -= m[j] * g * dz
+    if not UNIFORM_H:
+        s, ax, ay, az = _force_large(i, ci, s, ax, ay, az, x, y, z, m, h, inv_h, cutoff, B, F)
     acc[i, 0] = ax
     acc[i, 1] = ay
     acc[i, 2] = az
     S.force_clear(i, F)
     S.force_add(i, s, F)
     S.force_finish(i, F)
+
+
+# ---------------------------------------------------------------------------
+# Large particles. With a per-particle h the cells follow a quantile of h
+# (toystar.neighbours.cells.cell_side), not the largest: a particle whose
+# radius cutoff h exceeds ``reach`` cells is *large* (h > hcut). Its own sums
+# take a wider stencil (:func:`_reach`), and its pairs with the small
+# particles' sums come from a second grid holding only the large particles,
+# ``B = (bidx, bstart, blo, bnc, bcs)``: ``bidx`` their indices in that
+# grid's cell order, cells of side cutoff * (their largest h), searched with
+# reach 1 (toystar.neighbours.cells.large_grid). Every pair with a large
+# particle is then summed by each side for itself (a gather), in an order
+# fixed by the grids alone.
+
+
+def _force_large(i, ci, s, ax, ay, az, x, y, z, m, h, inv_h, cutoff, B, F):
+    """Add to particle i's force sums (scheme accumulators ``s`` and the pair
+    acceleration ``ax, ay, az``) its pairs with the large particles j != i,
+    r_ij < cutoff max(h_i, h_j)."""
+    bidx, bstart, blo, bnc, bcs = B
+    if bidx.shape[0] == 0:
+        return s, ax, ay, az
+    sig = K.sigma(DIM)
+    xi = x[i]
+    yi = y[i]
+    zi = z[i]
+    inv_hi = inv_h[i]
+    norm_i = sig * inv_hi ** (DIM + 1)
+    rci2 = (cutoff * h[i]) ** 2
+    g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, blo, bnc, bcs, 1)
+    for a in range(a0, a1):
+        for b in range(b0, b1):
+            row = (a * bnc[1] + b) * bnc[2]
+            for k in range(bstart[row + c0], bstart[row + c1]):
+                j = bidx[k]
+                dx = xi - x[j]
+                dy = yi - y[j] if DIM >= 2 else 0.0
+                dz = zi - z[j] if DIM == 3 else 0.0
+                r2 = dx * dx + dy * dy + dz * dz
+                rcj2 = (cutoff * h[j]) ** 2
+                if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
+                    r = math.sqrt(r2)
+                    inv_r = 1.0 / r
+                    fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
+                    inv_hj = inv_h[j]
+                    fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
+                    g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                    ax -= m[j] * g * dx
+                    ay -= m[j] * g * dy
+                    az -= m[j] * g * dz
+    return s, ax, ay, az
+
+
+def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az):
+    """The pairs of particle i that the pair-once force loop leaves out
+    (those with a large particle), added to its sums: for a large i, its
+    pairs with the small particles of the cell list (stencil of
+    :func:`_reach`); for every i, its pairs with the large particles."""
+    sig = K.sigma(DIM)
+    xi = x[i]
+    yi = y[i]
+    zi = z[i]
+    hi = h[i]
+    inv_hi = inv_h[i]
+    norm_i = sig * inv_hi ** (DIM + 1)
+    rci2 = (cutoff * hi) ** 2
+    ci = S.force_start(i, F)
+    s = S.force_zero()
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    if hi > hcut:
+        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(hi, cutoff, cs, 1, hcut))
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if r2 < rci2 and r2 > 0.0 and h[j] <= hcut:  # (h_j < h_i: r_ij < cutoff h_i)
+                        r = math.sqrt(r2)
+                        inv_r = 1.0 / r
+                        inv_hj = inv_h[j]
+                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
+                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
+                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                        sx -= m[j] * g * dx
+                        sy -= m[j] * g * dy
+                        sz -= m[j] * g * dz
+    s, sx, sy, sz = _force_large(i, ci, s, sx, sy, sz, x, y, z, m, h, inv_h, cutoff, B, F)
+    ax[i] += sx
+    if DIM >= 2:
+        ay[i] += sy
+    if DIM == 3:
+        az[i] += sz
+    S.force_add(i, s, F)
 
 
 # ---------------------------------------------------------------------------
@@ -227,7 +355,7 @@ def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
                     dz = zi - z[j] if DIM == 3 else 0.0
                     r2 = dx * dx + dy * dy + dz * dz
                     if not UNIFORM_H and r2 >= (K.SUPPORT * max(h[i], h[j])) ** 2:
-                        continue  # beyond both supports (cells follow the largest h: most candidates)
+                        continue  # beyond both supports
                     r = math.sqrt(r2)
                     qi = r * inv_hi
                     fi = K.f(qi, DIM)
@@ -249,10 +377,14 @@ def _density_self(i, m, f0, df0, D):
     S.density_add(i, s, D)
 
 
-def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
+def density_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, D):
     """Density loop, each pair once (compact kernel; cells at least as wide
-    as the largest support). The pair r = 0 of a particle with itself is
-    added first, as the gather loop's sum would hold it."""
+    as the support of every small particle). The pair r = 0 of a particle
+    with itself is added first, as the gather loop's sum would hold it. The
+    large particles ``large`` (h > ``hcut``), whose supports reach past the
+    stencil, then redo their own sums by gather (:func:`density_subset`);
+    their pair terms for the small particles were right already, since every
+    pair within a small particle's support is in its stencil."""
     n = x.shape[0]
     f0 = K.f(0.0, DIM)
     df0 = K.df(0.0, DIM)
@@ -271,18 +403,26 @@ def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
                     _density_row(x, y, z, m, h, inv_h, start, nc, a, u, D)
     for i in prange(n):
         S.density_finish(i, h[i], D)
+    if not UNIFORM_H:
+        for k in prange(large.shape[0]):
+            i = large[k]
+            _density_gather_one(
+                i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, 1, hcut), D
+            )
 
 
-def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
-    """Each pair once for the particles of row (a, b): the scheme's force
-    terms, the pair acceleration added to i and, with m_i for m_j, taken
-    from j. r = 0 (a coincident particle) has dx = 0 and f'(0) = 0; the
-    max() only avoids 0 / 0."""
+def _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, b, F, ax, ay, az):
+    """Each pair once for the pairs of small particles (h <= ``hcut``) of row
+    (a, b): the scheme's force terms, the pair acceleration added to i and,
+    with m_i for m_j, taken from j. r = 0 (a coincident particle) has dx = 0
+    and f'(0) = 0; the max() only avoids 0 / 0."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
         for i in range(start[row + c], start[row + c + 1]):
+            if not UNIFORM_H and h[i] > hcut:
+                continue  # a large particle: all its pairs are left to _force_extra
             xi = x[i]
             yi = y[i]
             zi = z[i]
@@ -300,8 +440,10 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
                     dy = yi - y[j] if DIM >= 2 else 0.0
                     dz = zi - z[j] if DIM == 3 else 0.0
                     r2 = dx * dx + dy * dy + dz * dz
-                    if not UNIFORM_H and r2 >= (K.SUPPORT * max(h[i], h[j])) ** 2:
-                        continue  # beyond both supports: adds exactly zero
+                    if not UNIFORM_H:
+                        hij = max(h[i], h[j])
+                        if hij > hcut or r2 >= (K.SUPPORT * hij) ** 2:
+                            continue  # a large particle's pair (left to _force_extra), or beyond both supports
                     r = math.sqrt(r2)
                     inv_r = 1.0 / max(r, 1e-300)
                     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
@@ -327,10 +469,12 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, a, b, F, ax, ay, az):
             S.force_add(i, s, F)
 
 
-def force_pairs(x, y, z, m, h, inv_h, start, nc, F, ax, ay, az, acc):
-    """Force loop, each pair once. ``ax, ay, az`` (N,) are work space (three
-    separate arrays: rows of one array would defeat the alias checks that
-    let LLVM vectorise); ``acc`` (N, 3) is overwritten."""
+def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, acc):
+    """Force loop, each pair once for the pairs of small particles; then the
+    pairs with a large particle (``large``: h > ``hcut``), each side
+    gathering its own (:func:`_force_extra`). ``ax, ay, az`` (N,) are work
+    space (three separate arrays: rows of one array would defeat the alias
+    checks that let LLVM vectorise); ``acc`` (N, 3) is overwritten."""
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
@@ -344,10 +488,13 @@ def force_pairs(x, y, z, m, h, inv_h, start, nc, F, ax, ay, az, acc):
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _force_row(x, y, z, m, h, inv_h, start, nc, u, b, F, ax, ay, az)
+                    _force_row(x, y, z, m, h, inv_h, start, nc, hcut, u, b, F, ax, ay, az)
             else:
                 for a in range(nc[0]):
-                    _force_row(x, y, z, m, h, inv_h, start, nc, a, u, F, ax, ay, az)
+                    _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, u, F, ax, ay, az)
+    if not UNIFORM_H and large.shape[0] > 0:
+        for i in prange(n):
+            _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
     for i in prange(n):
         acc[i, 0] = ax[i]
         acc[i, 1] = ay[i]
@@ -357,8 +504,11 @@ def force_pairs(x, y, z, m, h, inv_h, start, nc, F, ax, ay, az, acc):
 
 #: template name -> how build compiles its copies
 TEMPLATES = {
+    "_reach": "inline",
     "_density_gather_one": "serial_sum",
     "density_gather": "parallel_sum",
+    "density_subset": "parallel_sum",
+    "_force_large": "inline",
     "_force_gather_one": "serial_sum",
     "force_gather": "parallel_sum",
     "_density_self": "serial_sum",
@@ -367,5 +517,6 @@ TEMPLATES = {
     "_density_row": "serial_sum",
     "density_pairs": "parallel_sum",
     "_force_row": "serial_sum",
+    "_force_extra": "serial_sum",
     "force_pairs": "parallel_sum",
 }

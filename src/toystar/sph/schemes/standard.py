@@ -77,12 +77,17 @@ UNIFORM_H = False
 
 
 # ---- density loop: eq. (11), d rho / d h, div v and curl v -------------------
+# The pair functions read and write an array of D or F only as one
+# expression (``D[3][j, 0]``), never through a name: numba counts a reference
+# for each array taken from the tuple, and only when the count goes up and
+# down within one block does its reference-count pass remove both; a name
+# that lives across a branch leaves two atomic calls per array per pair in
+# the inner loop (measured: 10x slower force loops).
 @interaction
 def density_start(i, D):
-    vel = D[3]
-    vy = vel[i, 1] if DIM >= 2 else 0.0
-    vz = vel[i, 2] if DIM == 3 else 0.0
-    return (D[2][i], vel[i, 0], vy, vz)
+    vy = D[3][i, 1] if DIM >= 2 else 0.0
+    vz = D[3][i, 2] if DIM == 3 else 0.0
+    return (D[2][i], D[3][i, 0], vy, vz)
 
 
 @interaction
@@ -93,10 +98,9 @@ def density_zero():
 @interaction
 def _velocity_terms(ci, j, dx, dy, dz, D):
     """v_ij . r_ij and the components of v_ij x r_ij (v_ij = v_i - v_j)."""
-    vel = D[3]
-    vx = ci[1] - vel[j, 0]
-    vy = ci[2] - vel[j, 1] if DIM >= 2 else 0.0
-    vz = ci[3] - vel[j, 2] if DIM == 3 else 0.0
+    vx = ci[1] - D[3][j, 0]
+    vy = ci[2] - D[3][j, 1]
+    vz = ci[3] - D[3][j, 2]
     return vx * dx + vy * dy + vz * dz, vy * dz - vz * dy, vz * dx - vx * dz, vx * dy - vy * dx
 
 
@@ -120,16 +124,13 @@ def density_both(s, ci, i, j, mi, mj, dx, dy, dz, r, fi, dfi, fj, dfj, D):
     vr, cx, cy, cz = _velocity_terms(ci, j, dx, dy, dz, D)
     inv_r = 1.0 / max(r, 1e-300)
     qj = r * D[2][j]
+    wj = mi * dfj * inv_r
     D[0][j] += mi * fj
     D[1][j] += mi * (DIM * fj + qj * dfj)
-    wj = mi * dfj * inv_r
     D[4][j] += wj * vr
-    curl = D[5]
-    if DIM == 3:
-        curl[j, 0] += wj * cx
-        curl[j, 1] += wj * cy
-    if DIM >= 2:
-        curl[j, 2] += wj * cz
+    D[5][j, 0] += wj * cx
+    D[5][j, 1] += wj * cy
+    D[5][j, 2] += wj * cz
     q = r * ci[0]
     w = mj * dfi * inv_r
     return (
@@ -183,10 +184,9 @@ def density_finish(i, hi, D):
 # ---- force loop -------------------------------------------------------------
 @interaction
 def force_start(i, F):
-    vel = F[0]
-    vy = vel[i, 1] if DIM >= 2 else 0.0
-    vz = vel[i, 2] if DIM == 3 else 0.0
-    return (vel[i, 0], vy, vz, F[1][i], F[2][i], F[3][i], F[4][i], F[8][i], F[9][i], F[10][i])
+    vy = F[0][i, 1] if DIM >= 2 else 0.0
+    vz = F[0][i, 2] if DIM == 3 else 0.0
+    return (F[0][i, 0], vy, vz, F[1][i], F[2][i], F[3][i], F[4][i], F[8][i], F[9][i], F[10][i])
 
 
 @interaction
@@ -198,17 +198,14 @@ def force_zero():
 def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     """The pair's g (momentum), its terms of du_i/dt and du_j/dt per unit
     partner mass, and v_sig,ij."""
-    vel = F[0]
+    vr = (ci[0] - F[0][j, 0]) * dx + (ci[1] - F[0][j, 1]) * dy + (ci[2] - F[0][j, 2]) * dz
     pr_j = F[1][j]
     rho_bar = 0.5 * (ci[4] + F[2][j])
     c_j = F[3][j]
-    vr = (ci[0] - vel[j, 0]) * dx
-    if DIM >= 2:
-        vr += (ci[1] - vel[j, 1]) * dy
-    if DIM == 3:
-        vr += (ci[2] - vel[j, 2]) * dz
-    w = min(vr * inv_r, 0.0)  # approaching pairs only
     alpha_ij = 0.5 * (ci[6] + F[4][j]) * 0.5 * (ci[7] + F[8][j])  # switch times Balsara factor
+    du_ = ci[8] - F[9][j]
+    dp_ = ci[9] - F[10][j]
+    w = min(vr * inv_r, 0.0)  # approaching pairs only
     v_sig = alpha_ij * (0.5 * (ci[5] + c_j) - F[7] * w)
     pi_ij = -v_sig * w / rho_bar
     fbar = 0.5 * (fi + fj)
@@ -216,17 +213,18 @@ def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     g = ci[3] * fi + pr_j * fj + visc
     du_i = (ci[3] * fi + 0.5 * visc) * vr
     du_j = (pr_j * fj + 0.5 * visc) * vr
-    if F[11] > 0.0:  # artificial conductivity (Price 2008)
-        if F[12] == 0:
-            v_u = math.sqrt(abs(ci[9] - F[10][j]) / rho_bar)
-        else:
-            v_u = abs(vr) * inv_r
-        cond = F[11] * v_u * (ci[8] - F[9][j]) / rho_bar * fbar * r
-        du_i += cond
-        du_j -= cond
+    # artificial conductivity (Price 2008), zero when alpha_u = F[11] = 0;
+    # F[12] picks the signal speed. Branch-free: a branch here keeps numba's
+    # reference counts of F's arrays in the inner loop (see above)
+    mode = float(F[12])
+    v_u = (1.0 - mode) * math.sqrt(abs(dp_) / rho_bar) + mode * abs(vr) * inv_r
+    cond = F[11] * v_u * du_ / rho_bar * fbar * r
+    du_i += cond
+    du_j -= cond
     # neighbours only: a compact kernel's traversal also hands over the
     # candidates past the support, whose F_i = F_j = 0
-    v_sig_pair = ci[5] + c_j - 3.0 * w if (fi != 0.0 or fj != 0.0) else 0.0
+    v_sig_pair = ci[5] + c_j - 3.0 * w
+    v_sig_pair = v_sig_pair if (fi != 0.0 or fj != 0.0) else 0.0
     return g, du_i, du_j, v_sig_pair
 
 
@@ -265,7 +263,7 @@ def force_finish(i, F):
 
 # ---- adaptive h: h_i = eta (m_i / rho_i)^(1/d) --------------------------------
 @particle_loop
-def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, h_new):
+def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
     """One Newton-Raphson step of h_i = eta (m_i / rho_i)^(1/d) for every
     particle (Price 2012, sec. 3.2.2), with a bisection fallback.
 
@@ -275,9 +273,10 @@ def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, h_new):
     shrinks around the root at every step, and a Newton step that leaves it
     is replaced by bisection (or a doubling / halving while a side is
     open). h is capped at ``h_max`` (a particle that has left the gas keeps
-    h_max and counts as converged). Writes ``h_new``; returns the number of
-    particles whose step |h_new - h| exceeds ``tol`` h (0: converged, and
-    rho, drho_dh belong to h).
+    h_max and counts as converged). A particle whose step |h_new - h|
+    exceeds ``tol`` h takes it (``h`` is updated in place, ``active`` set);
+    the others keep the h their rho and drho_dh belong to. Returns the
+    number of particles that stepped (0: converged).
     """
     n = h.shape[0]
     count = 0
@@ -299,8 +298,10 @@ def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, h_new):
             else:
                 step = 0.5 * (lo[i] + hi[i])
         step = min(step, h_max)
-        h_new[i] = step
-        if abs(step - hi_) > tol * hi_:
+        moved = abs(step - hi_) > tol * hi_
+        active[i] = moved
+        if moved:
+            h[i] = step
             count += 1
     return count
 
@@ -392,10 +393,11 @@ def work_arrays(n):
     }
 
 
-def density(t, p, work, cfg):
+def density(t, p, work, cfg, subset=None):
     """The density loop: rho, d rho / d h, div v and curl v (of the
-    predicted velocities ``p.vpred``) into ``p.rho`` and ``work``."""
-    t.density((p.rho, work["drho_dh"], t.inv_h, p.vpred, work["divv"], work["curl"]))
+    predicted velocities ``p.vpred``) into ``p.rho`` and ``work``; with
+    ``subset`` (indices) for those particles only."""
+    t.density((p.rho, work["drho_dh"], t.inv_h, p.vpred, work["divv"], work["curl"]), subset)
 
 
 def forces(t, p, work, cfg, adaptive=False, dt=0.0):
