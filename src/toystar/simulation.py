@@ -108,7 +108,8 @@ class Simulation:
         self.scheme_name = cfg.scheme
         self.scheme = SCHEMES[self.scheme_name]
         t_setup = _time.perf_counter()
-        self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h)
+        options = (("CONDUCTIVITY", bool(cfg.conductivity)),) if self.scheme_name == "standard" else ()
+        self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h, options)
         self._work = self.scheme.work_arrays(self.p.n)
         self.evolves_u = cfg.eos == "adiabatic"
         self.scheme_description = (

@@ -85,7 +85,8 @@ def evaluate(
     x, y, z = (np.ascontiguousarray(pos[:, c]) for c in range(3))
     compact = kern.support is not None and cutoff == kern.support
     uniform = bool(h.min() == h.max())
-    loops = build(scheme, kernel, dim, uniform)
+    conductive = scheme == "standard" and bool((standard or {}).get("conductivity", False))
+    loops = build(scheme, kernel, dim, uniform, (("CONDUCTIVITY", conductive),) if scheme == "standard" else ())
     if pair_once and not (compact and reach == 1 and not all_pairs):
         raise ValueError("pair_once needs a compact kernel, reach 1 and the cell list")
     work = [np.empty(npart) for _ in range(3)] if pair_once else None

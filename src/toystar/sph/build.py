@@ -98,21 +98,31 @@ class Loops:
 
 
 @functools.cache
-def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool) -> Loops:
+def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options: tuple = ()) -> Loops:
     """Compile (or load from numba's cache, on first use) the traversals of
     scheme ``scheme_name`` with kernel ``kernel_name`` in ``dim`` dimensions;
-    ``uniform_h``: every particle has the same h."""
+    ``uniform_h``: every particle has the same h. ``options``: pairs
+    (NAME, bool) of the scheme's compile-time switches (its module constants
+    in capitals listed in ``OPTIONS``, e.g. the standard scheme's
+    ``CONDUCTIVITY``), bound like ``DIM`` so a term switched off costs nothing
+    in the inner loop."""
     from .schemes import SCHEMES
 
     scheme_module = SCHEMES[scheme_name]
     kernel = get_kernel(kernel_name)
     digest = _source_hash()
-    tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}_{digest}"
+    allowed = getattr(scheme_module, "OPTIONS", ())
+    for name, _ in options:
+        if name not in allowed:
+            raise ValueError(f"scheme {scheme_name!r} has no compile-time option {name!r}; allowed: {list(allowed)}")
+    switched = "".join(f"_{name.lower()}" for name, value in sorted(options) if value)
+    tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}{switched}_{digest}"
     consts = {
         "K": kernel.module,
         "DIM": int(dim),
         "COMPACT": kernel.support is not None,
         "UNIFORM_H": bool(uniform_h),
+        **{name: bool(value) for name, value in options},
     }
     # the scheme: its marked functions, compiled against each other
     scheme_globals = dict(vars(scheme_module), **consts)

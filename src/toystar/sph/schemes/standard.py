@@ -74,6 +74,10 @@ from ..build import interaction, particle_loop
 K = None
 DIM = 0
 UNIFORM_H = False
+#: compile-time switches (toystar.sph.build.build's ``options``)
+OPTIONS = ("CONDUCTIVITY",)
+#: the artificial conductivity's terms are compiled in
+CONDUCTIVITY = False
 
 
 # ---- density loop: eq. (11), d rho / d h, div v and curl v -------------------
@@ -203,8 +207,8 @@ def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     rho_bar = 0.5 * (ci[4] + F[2][j])
     c_j = F[3][j]
     alpha_ij = 0.5 * (ci[6] + F[4][j]) * 0.5 * (ci[7] + F[8][j])  # switch times Balsara factor
-    du_ = ci[8] - F[9][j]
-    dp_ = ci[9] - F[10][j]
+    du_ = ci[8] - F[9][j] if CONDUCTIVITY else 0.0
+    dp_ = ci[9] - F[10][j] if CONDUCTIVITY else 0.0
     w = min(vr * inv_r, 0.0)  # approaching pairs only
     v_sig = alpha_ij * (0.5 * (ci[5] + c_j) - F[7] * w)
     pi_ij = -v_sig * w / rho_bar
@@ -213,14 +217,14 @@ def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     g = ci[3] * fi + pr_j * fj + visc
     du_i = (ci[3] * fi + 0.5 * visc) * vr
     du_j = (pr_j * fj + 0.5 * visc) * vr
-    # artificial conductivity (Price 2008), zero when alpha_u = F[11] = 0;
-    # F[12] picks the signal speed. Branch-free: a branch here keeps numba's
-    # reference counts of F's arrays in the inner loop (see above)
-    mode = float(F[12])
-    v_u = (1.0 - mode) * math.sqrt(abs(dp_) / rho_bar) + mode * abs(vr) * inv_r
-    cond = F[11] * v_u * du_ / rho_bar * fbar * r
-    du_i += cond
-    du_j -= cond
+    if CONDUCTIVITY:  # artificial conductivity (Price 2008), alpha_u = F[11]
+        # F[12] picks the signal speed, without a branch: one here would keep
+        # numba's reference counts of F's arrays in the inner loop (see above)
+        mode = float(F[12])
+        v_u = (1.0 - mode) * math.sqrt(abs(dp_) / rho_bar) + mode * abs(vr) * inv_r
+        cond = F[11] * v_u * du_ / rho_bar * fbar * r
+        du_i += cond
+        du_j -= cond
     # neighbours only: a compact kernel's traversal also hands over the
     # candidates past the support, whose F_i = F_j = 0
     v_sig_pair = ci[5] + c_j - 3.0 * w
