@@ -52,6 +52,40 @@ def _scan(pos, acc):
     return bad, r2max
 
 
+@pjit
+def _courant_minima(h, vsig, acc):
+    """min_i h_i / v_sig,i over v_sig > 0 and min_i h_i / |a_i| over |a| > 0
+    (inf where none): the two particle terms of :meth:`Simulation.courant_dt`
+    in one pass, exact at any thread count (a minimum does not depend on the
+    order)."""
+    m_sig = np.inf
+    m_acc = np.inf
+    for i in prange(h.shape[0]):
+        if vsig[i] > 0.0:
+            m_sig = min(m_sig, h[i] / vsig[i])
+        a = math.sqrt(acc[i, 0] ** 2 + acc[i, 1] ** 2 + acc[i, 2] ** 2)
+        if a > 0.0:
+            m_acc = min(m_acc, h[i] / a)
+    return m_sig, m_acc
+
+
+@pjit
+def _predict(out, x, a, y):
+    """out = x + a y for (N, k) arrays, in one pass without temporaries."""
+    for i in prange(out.shape[0]):
+        for k in range(out.shape[1]):
+            out[i, k] = x[i, k] + a * y[i, k]
+
+
+@pjit
+def _predict_h(h, divv, dt, dim, h_max):
+    """h_i (1 + dt div v_i / d), the factor clipped to [0.5, 2], capped at h_max
+    (:meth:`Simulation._solve_h`)."""
+    for i in prange(h.shape[0]):
+        factor = min(max(1.0 + dt * divv[i] / dim, 0.5), 2.0)
+        h[i] = min(h[i] * factor, h_max)
+
+
 class Simulation:
     """A toy-star run built from a validated :class:`~toystar.config.RunConfig`.
 
@@ -218,9 +252,13 @@ class Simulation:
         gravity (eq. 17).
         """
         if self.scheme_name == "standard":
-            p.vpred = np.add(p.vel, lag * p.acc, out=p.vpred)
+            if p.vpred is None or p.vpred.shape != p.vel.shape:
+                p.vpred = np.empty_like(p.vel)
+            _predict(p.vpred, p.vel, lag, p.acc)
             if self.evolves_u:
-                p.upred = np.add(p.u, lag * p.du, out=p.upred)
+                if p.upred is None or p.upred.shape != p.u.shape:
+                    p.upred = np.empty_like(p.u)
+                _predict(p.upred.reshape(-1, 1), p.u.reshape(-1, 1), lag, p.du.reshape(-1, 1))
         if self.cfg.adaptive_h:
             t = self._solve_h(p, dt=2.0 * lag)
             self.scheme.forces(t, p, self._work, self.cfg, adaptive=True, dt=2.0 * lag)
@@ -264,8 +302,7 @@ class Simulation:
         counts the sweeps taken."""
         n = p.n
         if dt > 0.0 and p.divv is not None:
-            np.multiply(p.h, np.clip(1.0 + dt * p.divv / self.dim, 0.5, 2.0), out=p.h)
-            np.minimum(p.h, self.h_max, out=p.h)
+            _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
         lo, hi, active = np.zeros(n), np.full(n, math.inf), np.zeros(n, dtype=np.bool_)
         t = self._traversal(p, self.cell_size(p), (lo, hi))
         self.scheme.density(t, p, self._work, self.cfg)
@@ -329,14 +366,11 @@ class Simulation:
         """
         p, cfg = self.p, self.cfg
         dt = math.inf
-        vs = self.signal_speeds()
-        ok = vs > 0
-        if ok.any():
-            dt = min(dt, cfg.courant * float(np.min(p.h[ok] / vs[ok])))
-        a = np.sqrt(np.einsum("ij,ij->i", p.acc, p.acc))
-        ok = a > 0
-        if ok.any():
-            dt = min(dt, 0.25 * float(np.sqrt(np.min(p.h[ok] / a[ok]))))
+        m_sig, m_acc = _courant_minima(p.h, np.ascontiguousarray(self.signal_speeds()), p.acc)
+        if math.isfinite(m_sig):
+            dt = min(dt, cfg.courant * m_sig)
+        if math.isfinite(m_acc):
+            dt = min(dt, 0.25 * math.sqrt(m_acc))
         if self.gravity > 0:
             dt = min(dt, 0.5 / math.sqrt(self.gravity))
         if cfg.damping > 0:

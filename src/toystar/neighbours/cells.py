@@ -230,7 +230,7 @@ def neighbour_counts(pos, radius, dim):
 
 #: with a smoothing length per particle, cells follow this quantile of h
 #: (measured on disc2d-full at N = 1e6: see benchmarks/RESULTS.md)
-CELL_QUANTILE = 0.95
+CELL_QUANTILE = 0.98
 #: particles sampled for the quantile (evenly in the cell order)
 _QUANTILE_SAMPLE = 8192
 #: relative margin between a small particle's radius and its stencil, far
@@ -238,16 +238,18 @@ _QUANTILE_SAMPLE = 8192
 _MARGIN = 1e-9
 
 
-def cell_side(h, cutoff, reach, quantile=CELL_QUANTILE):
+def cell_side(h, cutoff, reach, quantile=None):
     """Cell side for radii ``cutoff * h`` searched ``reach`` cells wide.
 
     One h for all: cutoff h / reach. Else the same of the ``quantile`` of h
-    (estimated from an even sample of the particles; 1 takes the largest),
+    (default :data:`CELL_QUANTILE`; estimated from an even sample of the
+    particles; 1 takes the largest),
     widened by a relative 1e-9 so that a particle at the quantile is small
     (:func:`large_cut`) by a margin above rounding. inf for all pairs.
     """
     if not math.isfinite(cutoff):
         return math.inf
+    quantile = CELL_QUANTILE if quantile is None else quantile
     hmax = float(h.max())
     if float(h.min()) == hmax:
         return cutoff * hmax / reach

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..kernels import get_kernel
-from ..neighbours.cells import CELL_QUANTILE, cell_side, sort_by_cell
+from ..neighbours.cells import cell_side, sort_by_cell
 from .build import Traversal, build
 from .schemes import SCHEMES
 
@@ -79,7 +79,7 @@ def evaluate(
     if all_pairs:
         cell = math.inf
     else:
-        cell = cell_side(h, cutoff, reach, CELL_QUANTILE if cell_quantile is None else cell_quantile)
+        cell = cell_side(h, cutoff, reach, cell_quantile)
     perm, start, lo, nc, cs = sort_by_cell(pos, dim, cell, 4 * npart + 64)
     pos, mass, h = pos[perm], mass[perm], h[perm]
     x, y, z = (np.ascontiguousarray(pos[:, c]) for c in range(3))
