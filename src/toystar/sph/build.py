@@ -207,7 +207,9 @@ class Traversal:
         if subset is not None:
             lp.density_subset(subset, *args, self.reach if not self.pair_once else 1, self.hcut, D)
         elif self.pair_once:
-            lp.density_pairs(*args, self.hcut, self.large, D)
+            lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, D)
+            if len(self.large):
+                lp.density_subset(self.large, *args, 1, self.hcut, D)
         else:
             lp.density_gather(*args, self.reach, self.hcut, D)
 

@@ -49,7 +49,10 @@ component arrays ``x, y, z`` (N,) (unused components zero), which lets LLVM
 vectorise the inner loops. ``inv_h`` (N,) holds 1 / h, computed outside the
 loops: given 1.0 / h[i] in the same function, LLVM's reassociation turns
 r * (1 / h) back into a division per pair (measured: 1.5x slower loops). Candidate indices are unsigned so numba emits
-plain loads without the negative-index wrap-around.
+plain loads without the negative-index wrap-around. A particle index handed
+from a parallel loop to a compiled function is cast to int64: numba types a
+prange index as int64 in one compiler pass and uint64 in another, and would
+compile the function twice.
 """
 
 import math
@@ -81,7 +84,7 @@ def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut,
     the j with r_ij < cutoff h_i (the kernel's support when ``COMPACT``)."""
     for i in prange(x.shape[0]):
         _density_gather_one(
-            i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
+            np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
         )
 
 
@@ -133,37 +136,36 @@ def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B
     own h. ``acc`` (N, 3) is overwritten with the pair accelerations.
     Partners come from the cell list when both particles are small
     (h <= ``hcut``) and from the large particles' grid ``B`` (see
-    :func:`_force_large`) otherwise."""
+    :func:`_force_sum`) otherwise."""
     for i in prange(x.shape[0]):
-        _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc)
+        _force_gather_one(np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc)
 
 
 def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc):
     """Particle i of :func:`force_gather`."""
-    sig = K.sigma(DIM)
-    xi = x[i]
-    yi = y[i]
-    zi = z[i]
-    hi = h[i]
-    inv_hi = inv_h[i]
-    norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
-    rci2 = (cutoff * hi) ** 2
-    g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(hi, cutoff, cs, reach, hcut))
     ci = S.force_start(i, F)
     s = S.force_zero()
     ax = 0.0
     ay = 0.0
     az = 0.0
-    for a in range(a0, a1):
-        for b in range(b0, b1):
-            row = (a * nc[1] + b) * nc[2]
-            for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                dx = xi - x[j]
-                dy = yi - y[j] if DIM >= 2 else 0.0
-                dz = zi - z[j] if DIM == 3 else 0.0
-                r2 = dx * dx + dy * dy + dz * dz
-                if UNIFORM_H:
+    if UNIFORM_H:
+        sig = K.sigma(DIM)
+        xi = x[i]
+        yi = y[i]
+        zi = z[i]
+        inv_hi = inv_h[i]
+        norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
+        rci2 = (cutoff * h[i]) ** 2
+        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r2 = dx * dx + dy * dy + dz * dz
                     if COMPACT or r2 < rci2:
                         r = math.sqrt(r2)
                         inv_r = 1.0 / max(r, 1e-300)
@@ -172,21 +174,8 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
                         ax -= m[j] * g * dx
                         ay -= m[j] * g * dy
                         az -= m[j] * g * dz
-                else:
-                    hj = h[j]
-                    rcj2 = (cutoff * hj) ** 2
-                    if (r2 < rci2 or r2 < rcj2) and r2 > 0.0 and hj <= hcut:
-                        r = math.sqrt(r2)
-                        inv_r = 1.0 / r
-                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
-                        inv_hj = inv_h[j]
-                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
-                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
-                        ax -= m[j] * g * dx
-                        ay -= m[j] * g * dy
-                        az -= m[j] * g * dz
-    if not UNIFORM_H:
-        s, ax, ay, az = _force_large(i, ci, s, ax, ay, az, x, y, z, m, h, inv_h, cutoff, B, F)
+    else:
+        s, ax, ay, az = _force_sum(i, True, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F)
     acc[i, 0] = ax
     acc[i, 1] = ay
     acc[i, 2] = az
@@ -208,13 +197,17 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
 # fixed by the grids alone.
 
 
-def _force_large(i, ci, s, ax, ay, az, x, y, z, m, h, inv_h, cutoff, B, F):
-    """Add to particle i's force sums (scheme accumulators ``s`` and the pair
-    acceleration ``ax, ay, az``) its pairs with the large particles j != i,
-    r_ij < cutoff max(h_i, h_j)."""
+def _force_sum(i, own, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F):
+    """Particle i's force sums with a per-particle h, gathered: with ``own``
+    its pairs with the small particles of the cell list (stencil of
+    :func:`_reach`), then always its pairs with the large particles j != i
+    (grid ``B``); pairs with r_ij < cutoff max(h_i, h_j), each side's kernel
+    gradient cut at its own h. Returns the scheme's accumulators ``s`` and
+    the pair acceleration (ax, ay, az).
+
+    One loop nest serves both grids (part 0 the cell list, part 1 the large
+    particles' grid), so the scheme's pair terms are compiled once here."""
     bidx, bstart, blo, bnc, bcs = B
-    if bidx.shape[0] == 0:
-        return s, ax, ay, az
     sig = K.sigma(DIM)
     xi = x[i]
     yi = y[i]
@@ -223,70 +216,48 @@ def _force_large(i, ci, s, ax, ay, az, x, y, z, m, h, inv_h, cutoff, B, F):
     norm_i = sig * inv_hi ** (DIM + 1)
     rci2 = (cutoff * h[i]) ** 2
     g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, blo, bnc, bcs, 1)
-    for a in range(a0, a1):
-        for b in range(b0, b1):
-            row = (a * bnc[1] + b) * bnc[2]
-            for k in range(bstart[row + c0], bstart[row + c1]):
-                j = bidx[k]
-                dx = xi - x[j]
-                dy = yi - y[j] if DIM >= 2 else 0.0
-                dz = zi - z[j] if DIM == 3 else 0.0
-                r2 = dx * dx + dy * dy + dz * dz
-                rcj2 = (cutoff * h[j]) ** 2
-                if (r2 < rci2 or r2 < rcj2) and r2 > 0.0:
-                    r = math.sqrt(r2)
-                    inv_r = 1.0 / r
-                    fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
-                    inv_hj = inv_h[j]
-                    fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
-                    g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
-                    ax -= m[j] * g * dx
-                    ay -= m[j] * g * dy
-                    az -= m[j] * g * dz
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for part in range(0 if own else 1, 2 if bidx.shape[0] > 0 else 1):
+        if part == 0:
+            st, gnc = start, nc
+            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut))
+        else:
+            st, gnc = bstart, bnc
+            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, blo, bnc, bcs, 1)
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * gnc[1] + b) * gnc[2]
+                for k in range(st[row + c0], st[row + c1]):
+                    j = k if part == 0 else bidx[k]
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r2 = dx * dx + dy * dy + dz * dz
+                    hj = h[j]
+                    rcj2 = (cutoff * hj) ** 2
+                    if (r2 < rci2 or r2 < rcj2) and r2 > 0.0 and (part == 1 or hj <= hcut):
+                        r = math.sqrt(r2)
+                        inv_r = 1.0 / r
+                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
+                        inv_hj = inv_h[j]
+                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
+                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                        ax -= m[j] * g * dx
+                        ay -= m[j] * g * dy
+                        az -= m[j] * g * dz
     return s, ax, ay, az
 
 
 def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az):
     """The pairs of particle i that the pair-once force loop leaves out
-    (those with a large particle), added to its sums: for a large i, its
-    pairs with the small particles of the cell list (stencil of
-    :func:`_reach`); for every i, its pairs with the large particles."""
-    sig = K.sigma(DIM)
-    xi = x[i]
-    yi = y[i]
-    zi = z[i]
-    hi = h[i]
-    inv_hi = inv_h[i]
-    norm_i = sig * inv_hi ** (DIM + 1)
-    rci2 = (cutoff * hi) ** 2
+    (those with a large particle), added to its sums (:func:`_force_sum`:
+    a large i gathers all its pairs with the small particles too)."""
     ci = S.force_start(i, F)
-    s = S.force_zero()
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
-    if hi > hcut:
-        g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(hi, cutoff, cs, 1, hcut))
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                row = (a * nc[1] + b) * nc[2]
-                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if r2 < rci2 and r2 > 0.0 and h[j] <= hcut:  # (h_j < h_i: r_ij < cutoff h_i)
-                        r = math.sqrt(r2)
-                        inv_r = 1.0 / r
-                        inv_hj = inv_h[j]
-                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
-                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
-                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
-                        sx -= m[j] * g * dx
-                        sy -= m[j] * g * dy
-                        sz -= m[j] * g * dz
-    s, sx, sy, sz = _force_large(i, ci, s, sx, sy, sz, x, y, z, m, h, inv_h, cutoff, B, F)
+    s, sx, sy, sz = _force_sum(
+        i, h[i] > hcut, ci, S.force_zero(), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, 1, hcut, B, F
+    )
     ax[i] += sx
     if DIM >= 2:
         ay[i] += sy
@@ -377,19 +348,20 @@ def _density_self(i, m, f0, df0, D):
     S.density_add(i, s, D)
 
 
-def density_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, D):
+def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
     """Density loop, each pair once (compact kernel; cells at least as wide
     as the support of every small particle). The pair r = 0 of a particle
     with itself is added first, as the gather loop's sum would hold it. The
-    large particles ``large`` (h > ``hcut``), whose supports reach past the
-    stencil, then redo their own sums by gather (:func:`density_subset`);
-    their pair terms for the small particles were right already, since every
-    pair within a small particle's support is in its stencil."""
+    large particles (h > hcut), whose supports reach past the stencil, must
+    then redo their own sums by gather (:func:`density_subset`, which the
+    driver :class:`toystar.sph.build.Traversal` calls); their terms for the
+    small particles are right already, since every pair within a small
+    particle's support is in its stencil."""
     n = x.shape[0]
     f0 = K.f(0.0, DIM)
     df0 = K.df(0.0, DIM)
     for i in prange(n):
-        _density_self(i, m, f0, df0, D)
+        _density_self(np.int64(i), m, f0, df0, D)
     outer = 0 if DIM == 3 else 1
     for colour in range(2):
         count = (nc[outer] - colour + 1) // 2
@@ -403,12 +375,6 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, 
                     _density_row(x, y, z, m, h, inv_h, start, nc, a, u, D)
     for i in prange(n):
         S.density_finish(i, h[i], D)
-    if not UNIFORM_H:
-        for k in prange(large.shape[0]):
-            i = large[k]
-            _density_gather_one(
-                i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, 1, hcut), D
-            )
 
 
 def _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, b, F, ax, ay, az):
@@ -494,7 +460,7 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
                     _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, u, F, ax, ay, az)
     if not UNIFORM_H and large.shape[0] > 0:
         for i in prange(n):
-            _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+            _force_extra(np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
     for i in prange(n):
         acc[i, 0] = ax[i]
         acc[i, 1] = ay[i]
@@ -508,7 +474,7 @@ TEMPLATES = {
     "_density_gather_one": "serial_sum",
     "density_gather": "parallel_sum",
     "density_subset": "parallel_sum",
-    "_force_large": "inline",
+    "_force_sum": "serial_sum",
     "_force_gather_one": "serial_sum",
     "force_gather": "parallel_sum",
     "_density_self": "serial_sum",
