@@ -474,7 +474,7 @@ TEMPLATES = {
     "_density_gather_one": "serial_sum",
     "density_gather": "parallel_sum",
     "density_subset": "parallel_sum",
-    "_force_sum": "serial_sum",
+    "_force_sum": "inline",
     "_force_gather_one": "serial_sum",
     "force_gather": "parallel_sum",
     "_density_self": "serial_sum",
