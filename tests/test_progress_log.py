@@ -56,3 +56,28 @@ def test_run_log_records_command_versions_threads_and_timings(tmp_path):
     assert "first force evaluation" in lines[1]
     assert lines[2].split(" ", 1)[1].startswith("restart:") and "from step 10" in lines[2]
     assert "0 steps" in lines[3]
+
+
+def test_compiling_notice_speaks_only_when_set_up_is_slow():
+    # a set-up past the threshold (numba compiling) is announced, with its
+    # duration; one that loads from the cache (fast) prints nothing
+    import io
+    import time
+
+    from toystar.runner import compiling_notice
+
+    slow = io.StringIO()
+    with compiling_notice(after=0.05, out=slow):
+        time.sleep(0.3)
+    lines = slow.getvalue().splitlines()
+    assert len(lines) == 2 and "compiling" in lines[0] and "once" in lines[0]
+    assert lines[1].startswith("toystar: compiled in ") and float(lines[1].split()[-2]) >= 0.3
+    fast = io.StringIO()
+    with compiling_notice(after=0.5, out=fast):
+        pass
+    time.sleep(0.6)  # the cancelled timer never fires
+    assert fast.getvalue() == ""
+    quiet = io.StringIO()
+    with compiling_notice(enabled=False, after=0.01, out=quiet):
+        time.sleep(0.1)
+    assert quiet.getvalue() == ""

@@ -192,10 +192,49 @@ def execute(sim, writer, desc="run", progress=True, folder=None):
     return {"completed": completed, "wall_seconds": wall, "steps": steps, "signal": flag.signal}
 
 
+#: seconds of set-up after which :func:`compiling_notice` speaks
+COMPILE_NOTICE_AFTER = 1.5
+
+
+@contextmanager
+def compiling_notice(enabled=True, after=None, out=None):
+    """Say that numba is compiling when the block (a simulation's set-up)
+    takes longer than ``after`` seconds (:data:`COMPILE_NOTICE_AFTER`), and
+    how long it took. A set-up that loads the loops from numba's cache takes
+    well under a second and stays silent. (A timer thread prints: LLVM
+    compiles with the interpreter lock released.)"""
+    import threading
+
+    out = sys.stderr if out is None else out
+    t0 = time.perf_counter()
+    spoke = threading.Event()
+
+    def speak():
+        spoke.set()
+        print(
+            "toystar: compiling the SPH loops for this scheme, kernel and dimension (numba); this happens once, "
+            "later runs load them from the cache ...",
+            file=out,
+            flush=True,
+        )
+
+    timer = threading.Timer(COMPILE_NOTICE_AFTER if after is None else after, speak)
+    if enabled:
+        timer.daemon = True
+        timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+        if spoke.is_set():
+            print(f"toystar: compiled in {time.perf_counter() - t0:.1f} s", file=out, flush=True)
+
+
 def start_run(cfg, out, overwrite=False, progress=True, desc="run"):
     """A fresh run of ``cfg`` into ``out``; returns (sim, result of :func:`execute`)."""
     out = prepare_folder(out, overwrite)
-    sim = Simulation(cfg)
+    with compiling_notice(progress):
+        sim = Simulation(cfg)
     writer = RunWriter(out, cfg)
     return sim, execute(sim, writer, desc, progress, folder=out)
 
@@ -227,7 +266,8 @@ def restart_run(folder, progress=True):
     if snap.acc is None:
         raise SnapshotError(f"{snap.path}: has no Accelerations; cannot restart from it")
     p = particles_from_snapshot(snap)
-    sim = Simulation(cfg, particles=p, time=snap.time, step=snap.step, resume=True)
+    with compiling_notice(progress):
+        sim = Simulation(cfg, particles=p, time=snap.time, step=snap.step, resume=True)
     rows = [r for r in read_diagnostics(folder) if r["step"] <= snap.step]
     writer = RunWriter(folder, cfg, rows=rows)
     return sim, execute(sim, writer, "restart", progress, folder=folder)
