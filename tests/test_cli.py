@@ -123,6 +123,10 @@ def test_bench_json_small_case():
     # h = 1.2 spacings, support 2h: pi (2.4)^2 = 18 neighbours in the bulk, fewer at the edge
     assert 13 < data["neighbours_per_particle"] < 19
     assert data["seconds_per_step"] > 0
+    # memory above the idle interpreter, per particle
+    assert 0 < data["idle_rss_mb"] <= data["peak_rss_mb"]
+    expected = (data["peak_rss_mb"] - data["idle_rss_mb"]) * 2**20 / 3000
+    assert abs(data["bytes_per_particle"] - expected) <= 1e-9 * max(expected, 1.0)
 
 
 def test_full_disk_gives_a_clear_message_and_keeps_earlier_snapshots(tmp_path, monkeypatch):

@@ -10,7 +10,9 @@ Timings are the median of ``repeats`` steps after one warm-up step; the
 first force evaluation (JIT compilation or cache load) is reported
 separately. The standard table runs each case in a fresh process so that
 the peak memory (the process's high-water mark after the timed steps,
-Python and numba included) is that case's.
+Python and numba included) is that case's; bytes per particle are that
+peak less the high-water mark before the case starts (the interpreter with
+toystar and numba loaded), over N.
 """
 
 import json
@@ -73,6 +75,7 @@ def bench_case(case, n, threads, kernel="cubic", repeats=5):
     if case not in CASES:
         raise ValueError(f"unknown bench case {case!r}; allowed: {sorted(CASES)}")
     cfg = case_config(case, n, threads, kernel)
+    idle = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # the interpreter with toystar, numba
     t0 = time.perf_counter()
     sim = Simulation(cfg)
     first = time.perf_counter() - t0
@@ -97,6 +100,8 @@ def bench_case(case, n, threads, kernel="cubic", repeats=5):
         "neighbours_per_particle": nb,
         "first_call_seconds": first,
         "peak_rss_mb": peak,
+        "idle_rss_mb": idle,
+        "bytes_per_particle": (peak - idle) * 2**20 / n,
         "repeats": repeats,
         "toystar": __version__,
         "numba": numba.__version__,
@@ -125,16 +130,16 @@ def run_in_subprocess(case, n, threads, kernel, repeats=5):
 
 def print_table(results, echo=print):
     head = (
-        f"{'case':7} {'kernel':8} {'N':>9} {'thr':>3} {'s/step':>9} {'ns/pair':>8} {'nb/part':>7} "
-        f"{'first s':>7} {'RSS MB':>7}"
+        f"{'case':11} {'kernel':8} {'N':>9} {'thr':>3} {'s/step':>9} {'ns/pair':>8} {'nb/part':>7} "
+        f"{'first s':>7} {'RSS MB':>7} {'B/part':>6}"
     )
     echo(head)
     echo("-" * len(head))
     for r in results:
         echo(
-            f"{r['case']:7} {r['kernel']:8} {r['n_particles']:>9d} {r['threads']:>3d} "
+            f"{r['case']:11} {r['kernel']:8} {r['n_particles']:>9d} {r['threads']:>3d} "
             f"{r['seconds_per_step']:>9.4f} {r['ns_per_pair']:>8.2f} {r['neighbours_per_particle']:>7.1f} "
-            f"{r['first_call_seconds']:>7.2f} {r['peak_rss_mb']:>7.0f}"
+            f"{r['first_call_seconds']:>7.2f} {r['peak_rss_mb']:>7.0f} {r.get('bytes_per_particle', math.nan):>6.0f}"
         )
 
 
