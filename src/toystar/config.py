@@ -122,7 +122,9 @@ class RunConfig(BaseModel):
     )
     h_max: Positive | None = Field(
         None,
-        description=("cap of an adaptive h (cells follow the largest h)"),
+        description=(
+            "cap of an adaptive h (a particle that leaves the gas keeps it; default 10 times the largest starting h)"
+        ),
     )
     dt: Any = Field(
         0.04,
@@ -449,7 +451,7 @@ class RunConfig(BaseModel):
         if self.h_max is not None and not self.adaptive_h:
             raise _KeyError("h_max", self.h_max, 'is only used with smoothing_length = "adaptive"')
         if self.adaptive_h and self.h_max is None:
-            # (cells follow the largest h, so one runaway particle must not make them huge)
+            # (a runaway particle must not grow a support that spans the domain)
             self.h_max = 10.0 * self.starting_h_max()
         if self._ic is not None and isinstance(self.smoothing_length, float):
             spacing = self._ic.spacing(self.dim)
