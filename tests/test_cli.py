@@ -191,3 +191,48 @@ def test_run_page_loads_in_a_browser(small_run, tmp_path):
     assert len(videos) == 1 and videos[0]["width"] == 1280
     res = toystar("report", tmp_path / "nothing", check=False)
     assert res.returncode == 2 and "no such folder" in res.stderr
+
+
+COLLISION = """
+dim = 2
+kernel = "cubic"
+smoothing_length = "adaptive"
+viscosity = "monaghan"
+eos = "adiabatic"
+dt = "courant"
+t_end = 0.6
+output_interval = 0.2
+damping = 0.0
+gravity = 1.0
+threads = {threads}
+[[body]]
+n_particles = 400
+radius = 0.5
+center = [-0.55, -0.1]
+velocity = [1.5, 0.0]
+[[body]]
+n_particles = 400
+radius = 0.5
+center = [0.55, 0.1]
+velocity = [-1.5, 0.0]
+"""
+
+
+def test_adaptive_collision_identical_at_1_and_2_threads_in_separate_processes(tmp_path):
+    # the adaptive-h traversal (quantile cells, large particles gathering
+    # their own sums, later sweeps on the unconverged only) and the standard
+    # scheme: each run in its own interpreter, every snapshot equal bit for bit
+    outs = []
+    for threads in (1, 2):
+        run_file = tmp_path / f"c{threads}.toml"
+        run_file.write_text(COLLISION.format(threads=threads))
+        outs.append(tmp_path / f"out{threads}")
+        toystar("run", run_file, "--out", outs[-1], "--quiet", "--no-figures")
+    pairs = list(zip(snapshot_paths(outs[0]), snapshot_paths(outs[1]), strict=True))
+    assert len(pairs) == 4
+    last = read_snapshot(pairs[-1][0])
+    assert last.h.max() > 2.0 * np.median(last.h)  # h did spread: the large-particle paths ran
+    for a, b in pairs:
+        sa, sb = read_snapshot(a), read_snapshot(b)
+        for name in ("pos", "vel", "rho", "h", "u", "acc", "ids"):
+            np.testing.assert_array_equal(getattr(sa, name), getattr(sb, name))
