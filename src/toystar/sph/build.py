@@ -64,6 +64,9 @@ def _compile(fn, flavour, globs, tag):
     copy.__qualname__ = f"{fn.__name__}__{tag}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
+    # error_model "numpy": a division by zero gives inf or nan, as numpy's
+    # would, without a check and an exception path per division; a blow-up
+    # is then reported by the driver's scan of the state after the step
     return numba.njit(cache=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
 
 
@@ -181,7 +184,7 @@ class Traversal:
         self.cutoff = float(cutoff) if math.isfinite(cutoff) else math.inf
         self.pair_once = pair_once
         self.work = work
-        self.hcut = math.inf if loops.uniform else large_cut(self.cs, 1 if pair_once else reach, self.cutoff)
+        self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
 
@@ -205,11 +208,11 @@ class Traversal:
         lp = self.loops
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         if subset is not None:
-            lp.density_subset(subset, *args, self.reach if not self.pair_once else 1, self.hcut, D)
+            lp.density_subset(subset, *args, self.reach, self.hcut, D)
         elif self.pair_once:
             lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, D)
             if len(self.large):
-                lp.density_subset(self.large, *args, 1, self.hcut, D)
+                lp.density_subset(self.large, *args, self.reach, self.hcut, D)
         else:
             lp.density_gather(*args, self.reach, self.hcut, D)
 
