@@ -99,3 +99,20 @@ def test_cubic_compact_support_and_gaussian_exponent():
     # NOTES erratum 3: exponent -r^2/h^2, so W(h)/W(0) = 1/e for any h
     g = KERNELS["gaussian"]
     assert g.w_numpy(0.3, 0.3, 2) / g.w_numpy(0.0, 0.3, 2) == pytest.approx(math.exp(-1.0), rel=1e-14)
+
+
+def test_gaussian_exp_matches_the_exact_exp_to_round_off():
+    # the table-and-polynomial exp(-t) the Gaussian's loops use (so they
+    # vectorise) against numpy's exp: every table interval, its ends, and
+    # random points; 0 from t = EXP_T_MAX (q = 8) on
+    from toystar.kernels import gaussian as g
+
+    exp_neg = numba.njit(lambda t: g.exp_neg(t))
+    steps = np.arange(int(g.EXP_T_MAX) * g.EXP_STEPS) / g.EXP_STEPS
+    ends = np.nextafter(steps + 1 / g.EXP_STEPS, 0.0)
+    t = np.concatenate([steps, steps + 0.5 / g.EXP_STEPS, ends, 64.0 * np.random.default_rng(3).random(20000)])
+    t = t[t < g.EXP_T_MAX]
+    got = np.array([exp_neg(v) for v in t])
+    rel = np.abs(got - np.exp(-t)) / np.exp(-t)
+    assert rel.max() < 4e-16
+    assert exp_neg(g.EXP_T_MAX) == 0.0 and exp_neg(100.0) == 0.0

@@ -69,21 +69,22 @@ PAIR_ONCE_CASES = [
     ("cubic", dim, n, varying_h) for dim in (1, 2, 3) for n in (300, 2000) for varying_h in (False, True)
 ]
 PAIR_ONCE_CASES += [(name, 2, 2000, True) for name in sorted(KERNELS) if KERNELS[name].support and name != "cubic"]
+# the Gaussian cut at 3 h: each side's shapes set to zero past its own radius
+PAIR_ONCE_CASES += [("gaussian", 2, 2000, False), ("gaussian", 2, 2000, True), ("gaussian", 3, 2000, True)]
 
 
 @pytest.mark.parametrize("name,dim,n,varying_h", PAIR_ONCE_CASES)
 def test_pair_once_loops_equal_oracle(name, dim, n, varying_h, rng):
-    # the pair-once loops (compact kernel; one h, or each side of a pair with
-    # its own h) against the N x N oracle, which sums the same pairs in
-    # another order
+    # the pair-once loops (compact or cut kernel; one h, or each side of a
+    # pair with its own h) against the N x N oracle, which sums the same
+    # pairs in another order
     kernel = KERNELS[name]
+    cutoff = kernel.support or 3.0
     pos, m, h = _random_particles(rng, n, dim, varying_h, h0=0.15 * (300 / n) ** (1 / dim))
     perm, rho, P, acc = sph.evaluate(pos, m, h, name, dim, pair_once=True)
-    rho_o = oracle.density(pos, m, h, kernel, dim, kernel.support)[perm]
+    rho_o = oracle.density(pos, m, h, kernel, dim, cutoff)[perm]
     np.testing.assert_allclose(rho, rho_o, rtol=1e-12)
-    acc_o = oracle.pressure_acceleration(pos, m, h, eos.pressure(rho_o, 0.1, 1.0), rho_o, kernel, dim, kernel.support)[
-        perm
-    ]
+    acc_o = oracle.pressure_acceleration(pos, m, h, eos.pressure(rho_o, 0.1, 1.0), rho_o, kernel, dim, cutoff)[perm]
     np.testing.assert_allclose(acc[:, :dim], acc_o, rtol=0, atol=1e-12 * np.abs(acc_o).max())
     assert np.all(acc[:, dim:] == 0.0)
     # each pair once with opposite signs: total momentum vanishes to round-off
@@ -93,15 +94,17 @@ def test_pair_once_loops_equal_oracle(name, dim, n, varying_h, rng):
 
 def test_pair_once_refuses_what_it_cannot_do(rng):
     pos, m, h = _random_particles(rng, 50, 2, True)
-    with pytest.raises(ValueError, match="compact kernel"):
-        sph.evaluate(pos, m, h, "gaussian", 2, pair_once=True)
+    with pytest.raises(ValueError, match="finite cutoff"):
+        sph.evaluate(pos, m, h, "gaussian", 2, all_pairs=True, pair_once=True)
     with pytest.raises(ValueError, match="reach 1"):
         sph.evaluate(pos, m, h, "cubic", 2, reach=2, pair_once=True)
 
 
-LARGE_CASES = [("cubic", dim, True) for dim in (1, 2, 3)] + [
-    (name, dim, False) for name in ("cubic", "gaussian") for dim in (1, 2, 3)
-]
+LARGE_CASES = (
+    [("cubic", dim, True) for dim in (1, 2, 3)]
+    + [("gaussian", 2, True)]
+    + [(name, dim, False) for name in ("cubic", "gaussian") for dim in (1, 2, 3)]
+)
 
 
 @pytest.mark.parametrize("name,dim,pair_once", LARGE_CASES)

@@ -26,22 +26,29 @@ def _state(rng, n, dim, varying_h, h0):
     return pos, vel, m, h, u, alpha
 
 
-@pytest.mark.parametrize("dim", [1, 2, 3])
-@pytest.mark.parametrize("varying_h", [False, True])
-@pytest.mark.parametrize("pair_once", [False, True])
-def test_compiled_standard_force_equals_oracle(dim, varying_h, pair_once, rng):
+STANDARD_ORACLE_CASES = [
+    ("cubic", dim, varying_h, pair_once)
+    for dim in (1, 2, 3)
+    for varying_h in (False, True)
+    for pair_once in (False, True)
+] + [("gaussian", 2, varying_h, True) for varying_h in (False, True)]  # the cut Gaussian, each pair once
+
+
+@pytest.mark.parametrize("name,dim,varying_h,pair_once", STANDARD_ORACLE_CASES)
+def test_compiled_standard_force_equals_oracle(name, dim, varying_h, pair_once, rng):
     # acceleration, du/dt and v_sig of the compiled gather and pair-once loops
     # against the all-pairs numpy form of the same equations: sums of ~50
     # terms of both signs, relative round-off ~1e-15 of the largest term
     n = 400
     pos, vel, m, h, u, alpha = _state(rng, n, dim, varying_h, 0.2 * (300 / n) ** (1 / dim))
-    kernel = KERNELS["cubic"]
+    kernel = KERNELS[name]
+    cutoff = kernel.support or 3.0
     params = {"vel": vel, "u": u, "alpha_i": alpha, "eos": "adiabatic", "gamma": 5.0 / 3.0, "alpha": 1.0, "beta": 2.0}
-    perm, p = sph.evaluate(pos, m, h, "cubic", dim, pair_once=pair_once, scheme="standard", standard=params)
-    rho_o = oracle.density(pos, m, h, kernel, dim, 2.0)
+    perm, p = sph.evaluate(pos, m, h, name, dim, pair_once=pair_once, scheme="standard", standard=params)
+    rho_o = oracle.density(pos, m, h, kernel, dim, cutoff)
     P_o = (5.0 / 3.0 - 1.0) * rho_o * u
     cs_o = np.sqrt(5.0 / 3.0 * P_o / rho_o)
-    acc_o, du_o, vs_o = oracle.standard_force(pos, vel, m, h, P_o, rho_o, cs_o, alpha, 2.0, kernel, dim, 2.0)
+    acc_o, du_o, vs_o = oracle.standard_force(pos, vel, m, h, P_o, rho_o, cs_o, alpha, 2.0, kernel, dim, cutoff)
     np.testing.assert_allclose(p.rho, rho_o[perm], rtol=1e-12)
     np.testing.assert_allclose(p.acc[:, :dim], acc_o[perm], rtol=0, atol=1e-12 * np.abs(acc_o).max())
     np.testing.assert_allclose(p.du, du_o[perm], rtol=0, atol=1e-12 * np.abs(du_o).max())

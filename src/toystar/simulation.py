@@ -132,12 +132,13 @@ class Simulation:
         self._hmax = float(self.p.h.max())
         #: cap of an adaptive h (``h_max``: 10 times the largest starting h)
         self.h_max = cfg.h_max if cfg.adaptive_h else self._hmax
-        self.reach = self.REACH[self.compact]
-        self._cell_size = math.inf if cfg.neighbours == "all_pairs" else cell_side(self.p.h, self.cutoff, self.reach)
         # each pair once (sph.traversal.density_pairs) where it applies: a
-        # compact kernel, the cell list, and more than one row of cells to
-        # share between threads (2D, 3D); 2x faster than the gather loops there
-        self.pair_once = self.compact and self.dim >= 2 and cfg.neighbours == "cells"
+        # compact or cut kernel, the cell list, and more than one row of cells
+        # to share between threads (2D, 3D); 2x faster than the gather loops
+        # there
+        self.pair_once = math.isfinite(self.cutoff) and self.dim >= 2 and cfg.neighbours == "cells"
+        self.reach = 1 if self.pair_once else self.REACH[self.compact]
+        self._cell_size = math.inf if cfg.neighbours == "all_pairs" else cell_side(self.p.h, self.cutoff, self.reach)
         self._axyz = [np.empty(self.p.n) for _ in range(3)] if self.pair_once else None
         self.scheme_name = cfg.scheme
         self.scheme = SCHEMES[self.scheme_name]
@@ -221,12 +222,13 @@ class Simulation:
             self._isentropic = np.array([b.internal_energy is None for b in cfg.body])
 
     # ---- physics ------------------------------------------------------------
-    #: stencil half-width in cells (cells are interaction radius / reach wide),
-    #: by kernel kind. Measured at N = 1e6 (2D) and 3e5 (3D): the branch-free
+    #: stencil half-width in cells of the gather loops (cells are interaction
+    #: radius / reach wide), by kernel kind; the pair-once loops (2D, 3D)
+    #: take reach 1. Measured at N = 1e6 (2D) and 3e5 (3D): the branch-free
     #: loops of compact kernels run fastest with reach 1 (long contiguous rows
     #: vectorise best: 0.15 s against 0.17 s a step with reach 2); the cut
-    #: Gaussian's branchy loop with reach 2 (fewer candidates: 0.21 s
-    #: against 0.25 s).
+    #: Gaussian's gather loop (1D) with reach 2 (fewer candidates: 0.21 s
+    #: against 0.25 s, measured in 2D before it went pair-once).
     REACH = {True: 1, False: 2}
 
     def cell_size(self, p=None):

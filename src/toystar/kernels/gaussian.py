@@ -26,16 +26,50 @@ def sigma(dim):
     return 0.17958712212516656
 
 
+# exp(-t) without a library call, so that the loops vectorise (a call to
+# exp does not): t = n / EXP_STEPS + r with 0 <= r < 1 / EXP_STEPS, exp(-n /
+# EXP_STEPS) from a table and exp(-r) from its Taylor series to degree 10
+# (truncation error (1/8)^11 / 11! = 2e-18). r is exact (Sterbenz), so the
+# error is the table's and Horner's rounding: at most 2.7e-16 relative to
+# numpy's exp over 0 <= t < 64 (tests/test_kernels.py). Beyond t = EXP_T_MAX
+# (q = 8) f is 0; exp(-64) = 1.6e-28 is below any sum's resolution.
+EXP_STEPS = 8
+EXP_T_MAX = 64.0
+EXP_TABLE = np.exp(-np.arange(int(EXP_T_MAX) * EXP_STEPS + 1) / EXP_STEPS)
+
+
+@inline
+def exp_neg(t):
+    """exp(-t) for t >= 0, to 2.7e-16 relative (0 for t >= ``EXP_T_MAX``):
+    a table lookup and a degree-10 polynomial, branch-free."""
+    tt = min(t, EXP_T_MAX)
+    n = int(tt * EXP_STEPS)
+    r = tt - n * (1.0 / EXP_STEPS)
+    p = 1.0 / 3628800.0
+    p = p * r - 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r - 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r - 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r - 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r - 1.0
+    p = p * r + 1.0
+    e = EXP_TABLE[n] * p
+    return e if t < EXP_T_MAX else 0.0
+
+
 @inline
 def f(q, dim):
-    """Shape f(q) = exp(-q^2) of eq. (4)."""
-    return math.exp(-q * q)
+    """Shape f(q) = exp(-q^2) of eq. (4) (:func:`exp_neg`)."""
+    return exp_neg(q * q)
 
 
 @inline
 def df(q, dim):
     """f'(q) = -2 q exp(-q^2)."""
-    return -2.0 * q * math.exp(-q * q)
+    return -2.0 * q * exp_neg(q * q)
 
 
 def w_numpy(r, h, dim):

@@ -44,8 +44,9 @@ def evaluate(
         h_q the ``cell_quantile`` of h; see
         :func:`toystar.neighbours.cells.cell_side`).
     k, n : polytrope of eq. (2).
-    pair_once : use the pair-once loops (compact kernel, reach 1 and the
-        cell list only; see :mod:`toystar.sph.traversal`).
+    pair_once : use the pair-once loops (a compact kernel at its support or
+        the cut Gaussian, reach 1 and the cell list only; see
+        :mod:`toystar.sph.traversal`).
     scheme : a name of :data:`toystar.sph.schemes.SCHEMES`.
     standard : for ``scheme = "standard"``: a dict with ``vel`` (N, 3),
         ``alpha_i`` (N,) the particles' viscosity parameters, and ``eos``,
@@ -87,8 +88,9 @@ def evaluate(
     uniform = bool(h.min() == h.max())
     conductive = scheme == "standard" and bool((standard or {}).get("conductivity", False))
     loops = build(scheme, kernel, dim, uniform, (("CONDUCTIVITY", conductive),) if scheme == "standard" else ())
-    if pair_once and not (compact and reach == 1 and not all_pairs):
-        raise ValueError("pair_once needs a compact kernel, reach 1 and the cell list")
+    cut = compact or (kern.support is None and math.isfinite(cutoff))
+    if pair_once and not (cut and reach == 1 and not all_pairs):
+        raise ValueError("pair_once needs a finite cutoff (a compact or cut kernel), reach 1 and the cell list")
     work = [np.empty(npart) for _ in range(3)] if pair_once else None
     t = Traversal(loops, x, y, z, mass, h, (start, lo, nc, cs), reach, cutoff, pair_once, work)
     p = SimpleNamespace(rho=np.empty(npart), pressure=np.empty(npart), acc=np.empty((npart, 3)))

@@ -210,7 +210,7 @@ class Traversal:
         if subset is not None:
             lp.density_subset(subset, *args, self.reach, self.hcut, D)
         elif self.pair_once:
-            lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.start, self.nc, D)
+            lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D)
             if len(self.large):
                 lp.density_subset(self.large, *args, self.reach, self.hcut, D)
         else:

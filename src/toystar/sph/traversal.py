@@ -8,7 +8,8 @@ scheme's pair interactions and the kernel inline into the loops:
   functions, :mod:`toystar.sph.schemes`),
 - ``K``: the kernel module (``f``, ``df``, ``sigma``),
 - ``DIM``: 1, 2 or 3,
-- ``COMPACT``: the kernel vanishes at its support, so no cut is tested,
+- ``COMPACT``: the kernel vanishes at its support, so no cut is tested
+  (else the loops cut at the ``cutoff`` they are given),
 - ``UNIFORM_H``: every particle has the same h.
 
 A scheme sees one pair at a time; it never sees cells or threads
@@ -37,8 +38,10 @@ Two families, equal to round-off and both independent of the thread count:
   :func:`toystar.neighbours.cells.sort_by_cell`), each i writes only its own
   outputs. The pair j = i is visited (r = 0): it is the self term of a
   density sum, and adds nothing to a force (grad W(0) = 0).
-- pair-once (``density_pairs``, ``force_pairs``): a compact kernel and cells
-  at least as wide as the largest support; each pair evaluated once and
+- pair-once (``density_pairs``, ``force_pairs``): a compact kernel, or the
+  Gaussian cut at ``cutoff`` h (each side's shapes set to 0 past its own
+  radius, by a select that keeps the loop vectorisable), and cells at least
+  as wide as the interaction radius; each pair evaluated once and
   added to both particles (2x fewer kernel evaluations); see the comment
   above :func:`_row_span` for the order that keeps results independent of
   the thread count. Per-particle h is allowed (``UNIFORM_H`` false): each
@@ -305,9 +308,12 @@ def _cell_spans(a, b, c, nc, start):
     )
 
 
-def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
+def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
     """Each pair once for the particles of row (a, b): the scheme's density
-    terms of both particles (W(r, h_i) for i, W(r, h_j) for j)."""
+    terms of both particles (W(r, h_i) for i, W(r, h_j) for j), each side's
+    kernel cut at ``cutoff`` times its own h (a compact kernel vanishes
+    there by itself; a cut Gaussian's shapes are set to 0 past it, without a
+    branch)."""
     row = (a * nc[1] + b) * nc[2]
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
@@ -317,6 +323,7 @@ def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
             zi = z[i]
             mi = m[i]
             inv_hi = inv_h[i]
+            rci2 = (cutoff * h[i]) ** 2
             ci = S.density_start(i, D)
             s = S.density_zero()
             for j0, j1 in ((i + 1, end), s1, s2, s3, s4):
@@ -325,18 +332,26 @@ def _density_row(x, y, z, m, h, inv_h, start, nc, a, b, D):
                     dy = yi - y[j] if DIM >= 2 else 0.0
                     dz = zi - z[j] if DIM == 3 else 0.0
                     r2 = dx * dx + dy * dy + dz * dz
-                    if not UNIFORM_H and r2 >= (K.SUPPORT * max(h[i], h[j])) ** 2:
-                        continue  # beyond both supports
+                    if not UNIFORM_H:
+                        rcj2 = (cutoff * h[j]) ** 2
+                        if r2 >= rci2 and r2 >= rcj2:
+                            continue  # beyond both radii
                     r = math.sqrt(r2)
                     qi = r * inv_hi
                     fi = K.f(qi, DIM)
                     dfi = K.df(qi, DIM)
+                    if not COMPACT:
+                        fi = fi if r2 < rci2 else 0.0
+                        dfi = dfi if r2 < rci2 else 0.0
                     if UNIFORM_H:
                         s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fi, dfi, D)
                     else:
                         qj = r * inv_h[j]
                         fj = K.f(qj, DIM)
                         dfj = K.df(qj, DIM)
+                        if not COMPACT:
+                            fj = fj if r2 < rcj2 else 0.0
+                            dfj = dfj if r2 < rcj2 else 0.0
                         s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             S.density_add(i, s, D)
 
@@ -348,9 +363,10 @@ def _density_self(i, m, f0, df0, D):
     S.density_add(i, s, D)
 
 
-def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
-    """Density loop, each pair once (compact kernel; cells at least as wide
-    as the support of every small particle). The pair r = 0 of a particle
+def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D):
+    """Density loop, each pair once (a compact kernel, or one cut at
+    ``cutoff`` h; cells at least as wide as the radius of every small
+    particle). The pair r = 0 of a particle
     with itself is added first, as the gather loop's sum would hold it. The
     large particles (h > hcut), whose supports reach past the stencil, must
     then redo their own sums by gather (:func:`density_subset`, which the
@@ -369,18 +385,19 @@ def density_pairs(x, y, z, m, h, inv_h, start, nc, D):
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _density_row(x, y, z, m, h, inv_h, start, nc, u, b, D)
+                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D)
             else:
                 for a in range(nc[0]):
-                    _density_row(x, y, z, m, h, inv_h, start, nc, a, u, D)
+                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D)
     for i in prange(n):
         S.density_finish(i, h[i], D)
 
 
-def _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, b, F, ax, ay, az):
+def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az):
     """Each pair once for the pairs of small particles (h <= ``hcut``) of row
     (a, b): the scheme's force terms, the pair acceleration added to i and,
-    with m_i for m_j, taken from j. r = 0 (a coincident particle) has dx = 0
+    with m_i for m_j, taken from j; each side's kernel gradient cut at
+    ``cutoff`` times its own h (see :func:`_density_row`). r = 0 (a coincident particle) has dx = 0
     and f'(0) = 0; the max() only avoids 0 / 0."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
@@ -395,6 +412,7 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, b, F, ax, ay, az):
             mi = m[i]
             inv_hi = inv_h[i]
             norm_i = sig * inv_hi ** (DIM + 1)
+            rci2 = (cutoff * h[i]) ** 2
             ci = S.force_start(i, F)
             s = S.force_zero()
             sx = 0.0
@@ -407,17 +425,21 @@ def _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, b, F, ax, ay, az):
                     dz = zi - z[j] if DIM == 3 else 0.0
                     r2 = dx * dx + dy * dy + dz * dz
                     if not UNIFORM_H:
-                        hij = max(h[i], h[j])
-                        if hij > hcut or r2 >= (K.SUPPORT * hij) ** 2:
-                            continue  # a large particle's pair (left to _force_extra), or beyond both supports
+                        rcj2 = (cutoff * h[j]) ** 2
+                        if h[j] > hcut or (r2 >= rci2 and r2 >= rcj2):
+                            continue  # a large particle's pair (left to _force_extra), or beyond both radii
                     r = math.sqrt(r2)
                     inv_r = 1.0 / max(r, 1e-300)
                     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
+                    if not COMPACT:
+                        fi = fi if r2 < rci2 else 0.0
                     if UNIFORM_H:
                         fj = fi
                     else:
                         inv_hj = inv_h[j]
                         fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
+                        if not COMPACT:
+                            fj = fj if r2 < rcj2 else 0.0
                     g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
                     gi = m[j] * g
                     gj = mi * g
@@ -454,10 +476,10 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _force_row(x, y, z, m, h, inv_h, start, nc, hcut, u, b, F, ax, ay, az)
+                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az)
             else:
                 for a in range(nc[0]):
-                    _force_row(x, y, z, m, h, inv_h, start, nc, hcut, a, u, F, ax, ay, az)
+                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az)
     if not UNIFORM_H and large.shape[0] > 0:
         for i in prange(n):
             _force_extra(np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
