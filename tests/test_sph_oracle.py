@@ -19,10 +19,10 @@ def _random_particles(rng, n, dim, varying_h, spread=1.0, h0=0.15):
 
 
 # The report's two kernels over every traversal option; each newer kernel in
-# every dimension through the per-particle-h gather loop (the traversal is
-# kernel-independent code, the kernel functions themselves are checked
-# against their numpy twins in test_kernels.py; each extra combination costs
-# a compilation of several seconds).
+# 2D through the per-particle-h gather loop (the traversal is
+# kernel-independent code, and the kernel functions themselves are checked
+# against their numpy twins in every dimension in test_kernels.py; each
+# extra combination costs a compilation of several seconds).
 ORACLE_CASES = [
     (name, dim, mode, varying_h, reach)
     for name in ("cubic", "gaussian")
@@ -30,9 +30,7 @@ ORACLE_CASES = [
     for mode in ("cells", "all_pairs")
     for varying_h in (False, True)
     for reach in (1, 2, 3)
-] + [
-    (name, dim, "cells", True, 1) for name in sorted(KERNELS) if name not in ("cubic", "gaussian") for dim in (1, 2, 3)
-]
+] + [(name, 2, "cells", True, 1) for name in sorted(KERNELS) if name not in ("cubic", "gaussian")]
 
 
 @pytest.mark.parametrize("name,dim,mode,varying_h,reach", ORACLE_CASES)
@@ -62,13 +60,14 @@ def test_pair_forces_sum_to_zero(rng):
     assert np.abs(total).max() < 1e-13 * (m[perm][:, None] * np.abs(acc)).sum()
 
 
-# cubic: every dimension, both kinds of h, two sizes; the newer compact
-# kernels in 2D with per-particle h (the general path; their 1D and 3D
-# functions are checked through the gather loops above)
+# cubic: every dimension, both kinds of h, two sizes; in 2D with
+# per-particle h, the quintic (support 3h, where the cells follow the
+# support) and one Wendland function (the others differ from it only in
+# the kernel functions, checked in test_kernels.py)
 PAIR_ONCE_CASES = [
     ("cubic", dim, n, varying_h) for dim in (1, 2, 3) for n in (300, 2000) for varying_h in (False, True)
 ]
-PAIR_ONCE_CASES += [(name, 2, 2000, True) for name in sorted(KERNELS) if KERNELS[name].support and name != "cubic"]
+PAIR_ONCE_CASES += [("quintic", 2, 2000, True), ("wendland_c2", 2, 2000, True)]
 # the Gaussian cut at 3 h: each side's shapes set to zero past its own radius
 PAIR_ONCE_CASES += [("gaussian", 2, 2000, False), ("gaussian", 2, 2000, True), ("gaussian", 3, 2000, True)]
 

@@ -31,7 +31,7 @@ STANDARD_ORACLE_CASES = [
     for dim in (1, 2, 3)
     for varying_h in (False, True)
     for pair_once in (False, True)
-] + [("gaussian", 2, varying_h, True) for varying_h in (False, True)]  # the cut Gaussian, each pair once
+] + [("gaussian", 2, True, True)]  # the cut Gaussian, each pair once (its one-h mask: test_sph_oracle.py)
 
 
 @pytest.mark.parametrize("name,dim,varying_h,pair_once", STANDARD_ORACLE_CASES)
