@@ -272,13 +272,11 @@ class Simulation:
                 self.scheme.accelerate(t, p, self._work, self.cfg)
         add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
 
-    def _traversal(self, p, cell, brackets=()):
-        """Sort the particles (and the arrays in ``brackets``, in place) into
-        cells of side ``cell`` and return the :class:`~toystar.sph.build.Traversal`."""
+    def _traversal(self, p, cell):
+        """Sort the particles into cells of side ``cell`` and return the
+        :class:`~toystar.sph.build.Traversal`."""
         perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, cell, max(4 * p.n, 64))
         p.reorder(perm, self._xyz)
-        for arr in brackets:
-            arr[:] = arr[perm]
         x, y, z = self._xyz
         return Traversal(
             self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once, self._axyz
@@ -305,8 +303,10 @@ class Simulation:
         n = p.n
         if dt > 0.0 and p.divv is not None:
             _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
+        t = self._traversal(p, self.cell_size(p))
+        # each particle's bracket of the root, open, and whether it stepped
+        # (made after the sort: they start the same for every particle)
         lo, hi, active = np.zeros(n), np.full(n, math.inf), np.zeros(n, dtype=np.bool_)
-        t = self._traversal(p, self.cell_size(p), (lo, hi))
         self.scheme.density(t, p, self._work, self.cfg)
         for sweep in range(self.H_ITERATIONS):
             unconverged = self.loops.scheme.newton_h(
