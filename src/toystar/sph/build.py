@@ -21,6 +21,7 @@ the traversals: pair terms and the per-particle steps around each loop) or
 between the traversals, e.g. the equation of state).
 """
 
+import contextlib
 import functools
 import hashlib
 import math
@@ -28,6 +29,7 @@ import types
 from dataclasses import dataclass
 from pathlib import Path
 
+import llvmlite.binding as llvm
 import numba
 import numpy as np
 
@@ -155,6 +157,36 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
     )
 
 
+#: LLVM's loop-vectoriser interleave count for the traversals of each
+#: dimension while numba compiles them (0: LLVM's own choice). In 2D the
+#: pair-once rows are short (about 7 and 21 candidates for the two spans of
+#: a particle), and LLVM's choice of 4 interleaved 4-wide vectors leaves
+#: most candidates to the scalar remainder loop; one vector at a time is
+#: faster (disc2d at N = 1e6, 2 threads: force loop 0.043 -> 0.037 s,
+#: density 0.024 -> 0.022 s; cut Gaussian step -7%). In 1D it changes
+#: nothing, and in 3D (longer rows) it is slower (ball3d, 1e5: 0.036 ->
+#: 0.058 s), so those keep LLVM's choice.
+INTERLEAVE = {1: 0, 2: 1, 3: 0}
+
+
+@contextlib.contextmanager
+def _codegen(dim):
+    """LLVM options for whatever numba compiles inside (the traversals compile
+    at their first call): :data:`INTERLEAVE` for ``dim``, put back to LLVM's
+    own choice afterwards so that no other compiled code is affected. A
+    traversal loaded from numba's cache is unaffected, and so are results
+    beyond round-off (the oracle tests hold at 1e-12)."""
+    count = INTERLEAVE.get(dim, 0)
+    if count == 0:
+        yield
+        return
+    llvm.set_option("", f"-force-vector-interleave={count}")
+    try:
+        yield
+    finally:
+        llvm.set_option("", "-force-vector-interleave=0")
+
+
 class Traversal:
     """One force evaluation's neighbour structure: the cell-sorted arrays and
     the grid, which loop family runs (gather or pair-once), and the large
@@ -205,6 +237,10 @@ class Traversal:
     def density(self, D, subset=None):
         """Run the scheme's density loop on its fields ``D`` (a tuple of
         arrays); with ``subset`` (indices) for those particles only."""
+        with _codegen(self.loops.dim):
+            self._density(D, subset)
+
+    def _density(self, D, subset):
         lp = self.loops
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         if subset is not None:
@@ -219,6 +255,10 @@ class Traversal:
     def force(self, F, acc):
         """Run the scheme's force loop on its fields ``F``; ``acc`` (N, 3) gets
         the pair accelerations."""
+        with _codegen(self.loops.dim):
+            self._force(F, acc)
+
+    def _force(self, F, acc):
         lp = self.loops
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         B = self.large_grid()
