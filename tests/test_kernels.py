@@ -115,4 +115,5 @@ def test_gaussian_exp_matches_the_exact_exp_to_round_off():
     got = np.array([exp_neg(v) for v in t])
     rel = np.abs(got - np.exp(-t)) / np.exp(-t)
     assert rel.max() < 4e-16
-    assert exp_neg(g.EXP_T_MAX) == 0.0 and exp_neg(100.0) == 0.0
+    assert exp_neg(g.EXP_T_MAX) == 0.0 and exp_neg(100.0) == 0.0 and exp_neg(math.inf) == 0.0
+    assert math.isnan(exp_neg(math.nan))  # a blow-up stays visible

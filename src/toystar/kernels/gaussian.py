@@ -41,8 +41,9 @@ EXP_TABLE = np.exp(-np.arange(int(EXP_T_MAX) * EXP_STEPS + 1) / EXP_STEPS)
 @inline
 def exp_neg(t):
     """exp(-t) for t >= 0, to 2.7e-16 relative (0 for t >= ``EXP_T_MAX``):
-    a table lookup and a degree-10 polynomial, branch-free."""
-    tt = min(t, EXP_T_MAX)
+    a table lookup and a degree-10 polynomial, branch-free. A NaN gives NaN
+    (and reads the table at a valid index)."""
+    tt = t if t < EXP_T_MAX else EXP_T_MAX  # (NaN compares false: the last entry)
     n = int(tt * EXP_STEPS)
     r = tt - n * (1.0 / EXP_STEPS)
     p = 1.0 / 3628800.0
@@ -57,7 +58,9 @@ def exp_neg(t):
     p = p * r - 1.0
     p = p * r + 1.0
     e = EXP_TABLE[n] * p
-    return e if t < EXP_T_MAX else 0.0
+    if t < EXP_T_MAX:
+        return e
+    return 0.0 if t >= EXP_T_MAX else t
 
 
 @inline
