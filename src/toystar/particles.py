@@ -32,6 +32,18 @@ def _gather_rows(perm, src, dst):
             dst[i, k] = src[j, k]
 
 
+def acc_array(n, values=None):
+    """An (N, 3) acceleration array stored component by component: the
+    transpose of a C-ordered (3, N) array, so that ``acc.T[k]`` is a
+    contiguous array the pair-once force loop accumulates into directly (no
+    work arrays, no copy; :meth:`toystar.sph.build.Traversal.force`).
+    ``values`` (N, 3) are copied in; zeros without."""
+    acc = np.zeros((3, n)).T
+    if values is not None:
+        acc[...] = values
+    return acc
+
+
 @dataclass
 class Particles:
     """State of N SPH particles.
@@ -80,11 +92,12 @@ class Particles:
 
     @classmethod
     def create(cls, pos, vel, mass, h, body):
+        """Particles with the given state; ``acc`` zero (:func:`acc_array`)."""
         n = len(pos)
         return cls(
             pos=np.ascontiguousarray(pos, dtype=np.float64),
             vel=np.ascontiguousarray(vel, dtype=np.float64),
-            acc=np.zeros((n, 3)),
+            acc=acc_array(n),
             mass=np.ascontiguousarray(mass, dtype=np.float64),
             h=np.ascontiguousarray(h, dtype=np.float64),
             rho=np.zeros(n),

@@ -139,7 +139,6 @@ class Simulation:
         self.pair_once = math.isfinite(self.cutoff) and self.dim >= 2 and cfg.neighbours == "cells"
         self.reach = 1 if self.pair_once else self.REACH[self.compact]
         self._cell_size = math.inf if cfg.neighbours == "all_pairs" else cell_side(self.p.h, self.cutoff, self.reach)
-        self._axyz = [np.empty(self.p.n) for _ in range(3)] if self.pair_once else None
         self.scheme_name = cfg.scheme
         self.scheme = SCHEMES[self.scheme_name]
         t_setup = _time.perf_counter()
@@ -278,9 +277,7 @@ class Simulation:
         perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, cell, max(4 * p.n, 64))
         p.reorder(perm, self._xyz)
         x, y, z = self._xyz
-        return Traversal(
-            self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once, self._axyz
-        )
+        return Traversal(self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once)
 
     #: relative change of h below which the h-rho iteration has converged
     #: (Phantom's tolh) and the most sweeps it may take

@@ -203,10 +203,9 @@ class Traversal:
     cutoff : interaction radius in units of h (the kernel's support, the
         Gaussian's truncation radius, or inf for all pairs).
     pair_once : run the pair-once loops (compact kernel, reach 1).
-    work : three (N,) arrays, work space of the pair-once force loop.
     """
 
-    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once, work=None):
+    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once):
         self.loops = loops
         self.scheme = loops.scheme
         self.x, self.y, self.z, self.m, self.h = x, y, z, m, h
@@ -215,7 +214,6 @@ class Traversal:
         self.reach = reach
         self.cutoff = float(cutoff) if math.isfinite(cutoff) else math.inf
         self.pair_once = pair_once
-        self.work = work
         self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
@@ -224,9 +222,7 @@ class Traversal:
         """The same grid and arrays with new smoothing lengths ``h`` (the
         particles whose h grew past the cut become large)."""
         grid = (self.start, self.lo, self.nc, self.cs)
-        return Traversal(
-            self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, self.work
-        )
+        return Traversal(self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once)
 
     def large_grid(self):
         """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`), built once."""
@@ -254,7 +250,10 @@ class Traversal:
 
     def force(self, F, acc):
         """Run the scheme's force loop on its fields ``F``; ``acc`` (N, 3) gets
-        the pair accelerations."""
+        the pair accelerations. The pair-once loop accumulates into the
+        components of an ``acc`` stored component by component
+        (:func:`toystar.particles.acc_array`) directly, and into work arrays
+        copied to ``acc`` otherwise."""
         with _codegen(self.loops.dim):
             self._force(F, acc)
 
@@ -263,7 +262,8 @@ class Traversal:
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         B = self.large_grid()
         if self.pair_once:
-            ax, ay, az = self.work
-            lp.force_pairs(*args, self.hcut, self.large, B, F, ax, ay, az, acc)
+            direct = acc.flags.f_contiguous
+            ax, ay, az = acc.T if direct else np.empty((3, len(self.x)))
+            lp.force_pairs(*args, self.hcut, self.large, B, F, ax, ay, az, not direct, acc)
         else:
             lp.force_gather(*args, self.reach, self.hcut, B, F, acc)

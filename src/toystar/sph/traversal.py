@@ -457,12 +457,13 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
             S.force_add(i, s, F)
 
 
-def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, acc):
+def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, copy, acc):
     """Force loop, each pair once for the pairs of small particles; then the
     pairs with a large particle (``large``: h > ``hcut``), each side
-    gathering its own (:func:`_force_extra`). ``ax, ay, az`` (N,) are work
-    space (three separate arrays: rows of one array would defeat the alias
-    checks that let LLVM vectorise); ``acc`` (N, 3) is overwritten."""
+    gathering its own (:func:`_force_extra`). ``ax, ay, az`` (N,) receive
+    the pair accelerations' components (three contiguous arrays, so that
+    LLVM vectorises the stores); with ``copy`` they are work space copied
+    into ``acc`` (N, 3) at the end, else they are the columns of ``acc``."""
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
@@ -484,9 +485,10 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
         for i in prange(n):
             _force_extra(np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
     for i in prange(n):
-        acc[i, 0] = ax[i]
-        acc[i, 1] = ay[i]
-        acc[i, 2] = az[i]
+        if copy:
+            acc[i, 0] = ax[i]
+            acc[i, 1] = ay[i]
+            acc[i, 2] = az[i]
         S.force_finish(i, F)
 
 
