@@ -33,3 +33,23 @@ def test_sort_is_stable_and_groups_cells(rng):
     for c in range(len(start) - 1):
         members = perm[start[c] : start[c + 1]]
         assert np.all(np.diff(members) > 0)  # stable: original order inside a cell
+
+
+@pytest.mark.parametrize("layout", ["C", "F"])
+def test_parallel_sort_is_the_serial_sort_at_any_chunk_count(layout, rng):
+    # the chunked counting sort (one chunk a thread) equals numpy's stable
+    # sort of the cell index, for 1 to 7 chunks, on either memory layout
+    pos = np.zeros((3001, 3), order=layout)
+    pos[:, :2] = rng.uniform(0, 1, (3001, 2))
+    pos[:40] = pos[40:80]  # ties: particles on top of each other
+    results = [cells._sort(pos, 2, 0.05, 20_000, threads) for threads in (1, 2, 3, 7)]
+    perm, start, lo, nc, cs = results[0]
+    inv = 1.0 / cs
+    cx = np.clip(((pos[:, 0] - lo[1]) * inv).astype(np.int64), 0, nc[1] - 1)
+    cy = np.clip(((pos[:, 1] - lo[2]) * inv).astype(np.int64), 0, nc[2] - 1)
+    cid = cx * nc[2] + cy
+    np.testing.assert_array_equal(perm, np.argsort(cid, kind="stable"))
+    np.testing.assert_array_equal(start, np.searchsorted(np.sort(cid), np.arange(nc.prod() + 1)))
+    for other in results[1:]:
+        np.testing.assert_array_equal(other[0], perm)
+        np.testing.assert_array_equal(other[1], start)

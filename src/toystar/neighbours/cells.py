@@ -31,6 +31,7 @@ get a wider stencil for their own sums and a grid of their own
 
 import math
 
+import numba
 import numpy as np
 
 from .._numba import inline, jit, pjit, prange
@@ -65,15 +66,37 @@ def _min_max(pos, c):
 
 
 @pjit
-def _cell_ids(pos, dim, lo, nc, cs, cid):
-    """Linear cell index of every particle (parallel, one write per particle)."""
+def _bin(pos, dim, lo, nc, cs, cid, counts):
+    """Linear cell index of every particle into ``cid``, and ``counts[t, c]``:
+    how many particles of chunk t lie in cell c. Chunk t is the particles
+    t * size .. (t + 1) * size - 1, one chunk a thread (:func:`sort_by_cell`)."""
     k0, k1, k2 = axes(dim)
     inv_cs = 1.0 / cs
-    for i in prange(pos.shape[0]):
-        ca = cell_coord(pos[i, k0], lo[0], inv_cs, nc[0])
-        cb = cell_coord(pos[i, k1], lo[1], inv_cs, nc[1])
-        cc = cell_coord(pos[i, k2], lo[2], inv_cs, nc[2])
-        cid[i] = (ca * nc[1] + cb) * nc[2] + cc
+    n = pos.shape[0]
+    nchunk = counts.shape[0]
+    size = (n + nchunk - 1) // nchunk
+    for t in prange(nchunk):
+        for i in range(t * size, min(n, (t + 1) * size)):
+            ca = cell_coord(pos[i, k0], lo[0], inv_cs, nc[0])
+            cb = cell_coord(pos[i, k1], lo[1], inv_cs, nc[1])
+            cc = cell_coord(pos[i, k2], lo[2], inv_cs, nc[2])
+            c = (ca * nc[1] + cb) * nc[2] + cc
+            cid[i] = c
+            counts[t, c] += 1
+
+
+@pjit
+def _place(cid, counts, perm):
+    """perm[counts[t, c]++] = i for the particles i of each chunk t in order;
+    ``counts`` holds each (chunk, cell)'s first slot (:func:`sort_by_cell`)."""
+    n = cid.shape[0]
+    nchunk = counts.shape[0]
+    size = (n + nchunk - 1) // nchunk
+    for t in prange(nchunk):
+        for i in range(t * size, min(n, (t + 1) * size)):
+            c = cid[i]
+            perm[counts[t, c]] = i
+            counts[t, c] += 1
 
 
 @jit
@@ -154,7 +177,6 @@ def stencil(g0, g1, g2, lo, nc, cs, reach):
     )
 
 
-@jit
 def sort_by_cell(pos, dim, cell_size, max_cells):
     """Counting sort of particles by cell.
 
@@ -167,27 +189,42 @@ def sort_by_cell(pos, dim, cell_size, max_cells):
 
     Returns
     -------
-    perm : (N,) int64, ``pos[perm]`` is sorted by cell (stable).
+    perm : (N,) int32, ``pos[perm]`` is sorted by cell (stable).
     start : (ncells + 1,) int64, particles of cell c are ``start[c]:start[c+1]``
         in the sorted order.
     lo, nc, cs : the grid (see :func:`grid`).
     """
+    return _sort(pos, dim, cell_size, max_cells, numba.get_num_threads())
+
+
+@jit
+def _sort(pos, dim, cell_size, max_cells, threads):
+    """:func:`sort_by_cell` with ``threads`` chunks."""
     n = pos.shape[0]
     lo, nc, cs = grid(pos, dim, cell_size, max_cells)
     ncell = nc[0] * nc[1] * nc[2]
-    cid = np.empty(n, dtype=np.int64)
-    _cell_ids(pos, dim, lo, nc, cs, cid)
-    start = np.zeros(ncell + 1, dtype=np.int64)
-    for i in range(n):
-        start[cid[i] + 1] += 1
+    if ncell >= 2**31 or n >= 2**31:
+        raise ValueError("sort_by_cell: 2^31 particles or cells or more")
+    # a stable parallel counting sort: each thread counts one chunk of the
+    # particles per cell, the slots are laid out cell by cell and, within a
+    # cell, chunk by chunk, and each thread places its chunk in order. The
+    # result is that of a serial counting sort, at any number of chunks.
+    # (One chunk where the per-chunk counts would outweigh the particles.)
+    nchunk = threads if ncell <= n else 1
+    cid = np.empty(n, dtype=np.int32)
+    counts = np.zeros((nchunk, ncell), dtype=np.int32)
+    _bin(pos, dim, lo, nc, cs, cid, counts)
+    start = np.empty(ncell + 1, dtype=np.int64)
+    slot = 0
     for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    perm = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        c = cid[i]
-        perm[fill[c]] = i
-        fill[c] += 1
+        start[c] = slot
+        for t in range(nchunk):
+            k = counts[t, c]
+            counts[t, c] = slot
+            slot += k
+    start[ncell] = slot
+    perm = np.empty(n, dtype=np.int32)
+    _place(cid, counts, perm)
     return perm, start, lo, nc, cs
 
 
