@@ -5,23 +5,29 @@ import math
 
 import numpy as np
 
-from .particles import Particles
+from .particles import Particles, component_array
 
 
-def uniform_ball(rng, n, radius, dim):
-    """``n`` points uniform in the ``dim``-ball of ``radius`` at the origin, (n, 3).
+def uniform_ball(rng, n, radius, dim, out=None):
+    """``n`` points uniform in the ``dim``-ball of ``radius`` at the origin,
+    (n, 3), into ``out`` if given (the other components are set to 0).
 
     Radius drawn as R u^(1/d) (the d-ball's volume grows as r^d) and the
     direction uniform on the sphere (normalised Gaussian vector).
     """
-    out = np.zeros((n, 3))
+    out = np.zeros((n, 3)) if out is None else out
+    out[:, dim:] = 0.0
     if dim == 1:
         out[:, 0] = rng.uniform(-radius, radius, n)
         return out
+    # in place, with the arithmetic of direction / |direction| * R u^(1/d)
     direction = rng.standard_normal((n, dim))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
-    r = radius * rng.uniform(0.0, 1.0, n) ** (1.0 / dim)
-    out[:, :dim] = direction * r[:, None]
+    r = rng.uniform(0.0, 1.0, n)
+    r **= 1.0 / dim
+    r *= radius
+    direction *= r[:, None]
+    out[:, :dim] = direction
     return out
 
 
@@ -110,26 +116,32 @@ def ball_hexagonal(n, radius, dim):
     return pts[order[:n]]
 
 
-def body_points(rng, b, dim):
-    """The starting positions of one body, (n_particles, 3)."""
+def body_points(rng, b, dim, out=None):
+    """The starting positions of one body, (n_particles, 3), into ``out`` if
+    given."""
     if b.shape == "box":
         if b.lattice != "random":
             from .config import box_lattice_counts
 
             counts = box_lattice_counts(b.lower, b.upper, b.n_particles, b.lattice)
             make = cubic_lattice if b.lattice == "cubic" else hexagonal_lattice
-            return make(b.lower, b.upper, counts)
-        out = np.zeros((b.n_particles, 3))
-        out[:, :dim] = rng.uniform(np.asarray(b.lower), np.asarray(b.upper), (b.n_particles, dim))
-        return out
-    if b.lattice == "cubic":
-        p = ball_lattice(b.n_particles, b.radius, dim)
-    elif b.lattice == "hexagonal":
-        p = ball_hexagonal(b.n_particles, b.radius, dim)
+            p = make(b.lower, b.upper, counts)
+        else:
+            p = np.zeros((b.n_particles, 3))
+            p[:, :dim] = rng.uniform(np.asarray(b.lower), np.asarray(b.upper), (b.n_particles, dim))
     else:
-        p = uniform_ball(rng, b.n_particles, b.radius, dim)
-    p[:, :dim] += np.asarray(b.center, dtype=float)
-    return p
+        if b.lattice == "cubic":
+            p = ball_lattice(b.n_particles, b.radius, dim)
+        elif b.lattice == "hexagonal":
+            p = ball_hexagonal(b.n_particles, b.radius, dim)
+        else:
+            p = uniform_ball(rng, b.n_particles, b.radius, dim, out)
+        p[:, :dim] += np.asarray(b.center, dtype=float)
+    if out is None:
+        return p
+    if p is not out:
+        out[...] = p
+    return out
 
 
 def make_bodies(bodies, dim, seed, h):
@@ -149,19 +161,19 @@ def make_bodies(bodies, dim, seed, h):
     body's index in ``Particles.body``.
     """
     rng = np.random.default_rng(seed)
-    pos, vel, mass, tag = [], [], [], []
-    for b_index, b in enumerate(bodies):
-        p = body_points(rng, b, dim)
-        v = np.zeros((b.n_particles, 3))
-        v[:, :dim] = np.asarray(b.velocity, dtype=float)
-        pos.append(p)
-        vel.append(v)
-        mass.append(np.full(b.n_particles, b.mass / b.n_particles))
-        tag.append(np.full(b.n_particles, b_index, dtype=np.int32))
     n = sum(b.n_particles for b in bodies)
-    return Particles.create(
-        np.concatenate(pos), np.concatenate(vel), np.concatenate(mass), np.full(n, float(h)), np.concatenate(tag)
-    )
+    # filled body by body in place: one copy of the state at a time
+    pos, vel = component_array(n), np.zeros((n, 3))
+    mass, tag = np.empty(n), np.empty(n, dtype=np.int32)
+    first = 0
+    for b_index, b in enumerate(bodies):
+        last = first + b.n_particles
+        body_points(rng, b, dim, pos[first:last])
+        vel[first:last, :dim] = np.asarray(b.velocity, dtype=float)
+        mass[first:last] = b.mass / b.n_particles
+        tag[first:last] = b_index
+        first = last
+    return Particles.create(pos, vel, mass, np.full(n, float(h)), tag)
 
 
 def file_particles(ic, cfg, h):

@@ -8,19 +8,37 @@ from ._numba import pjit, prange
 
 
 @pjit
-def _gather_state(perm, pos, vel, mass, h, ids, body, pos_o, vel_o, mass_o, h_o, ids_o, body_o, xyz):
-    """new[i] = old[perm[i]] for every state array in one parallel pass, and
-    the position components into the contiguous rows of ``xyz`` (3, N)."""
+def _gather_first(perm, pos, mass, h, body, pos_o, mass_o, h_o, body_o):
+    """new[i] = old[perm[i]] for positions, masses, h and bodies in one
+    parallel pass (:meth:`Particles.reorder`)."""
     for i in prange(perm.shape[0]):
         j = perm[i]
         for k in range(3):
             pos_o[i, k] = pos[j, k]
-            vel_o[i, k] = vel[j, k]
-            xyz[k, i] = pos[j, k]
         mass_o[i] = mass[j]
         h_o[i] = h[j]
-        ids_o[i] = ids[j]
         body_o[i] = body[j]
+
+
+@pjit
+def _gather_second(perm, vel, ids, vel_o, ids_o):
+    """new[i] = old[perm[i]] for velocities and ids in one parallel pass."""
+    for i in prange(perm.shape[0]):
+        j = perm[i]
+        for k in range(3):
+            vel_o[i, k] = vel[j, k]
+        ids_o[i] = ids[j]
+
+
+def _recast(buf, like):
+    """An array shaped, typed and ordered as ``like`` on the memory of the
+    contiguous array ``buf``; a new array where the sizes differ."""
+    if buf is None or buf.nbytes != like.nbytes or not (buf.flags.c_contiguous or buf.flags.f_contiguous):
+        return np.empty_like(like)
+    flat = buf.ravel(order="K").view(np.uint8).view(like.dtype)
+    if like.ndim == 2 and not like.flags.c_contiguous:
+        return flat.reshape(like.shape[::-1]).T
+    return flat.reshape(like.shape)
 
 
 @pjit
@@ -32,16 +50,29 @@ def _gather_rows(perm, src, dst):
             dst[i, k] = src[j, k]
 
 
-def acc_array(n, values=None):
-    """An (N, 3) acceleration array stored component by component: the
-    transpose of a C-ordered (3, N) array, so that ``acc.T[k]`` is a
-    contiguous array the pair-once force loop accumulates into directly (no
-    work arrays, no copy; :meth:`toystar.sph.build.Traversal.force`).
-    ``values`` (N, 3) are copied in; zeros without."""
-    acc = np.zeros((3, n)).T
+def component_array(n, values=None):
+    """An (N, 3) array stored component by component: the transpose of a
+    C-ordered (3, N) array, so that ``a.T[k]`` is a contiguous array. The
+    loops read positions as ``pos.T`` (no copy per step) and the pair-once
+    force loop accumulates into ``acc.T`` directly (no work arrays, no copy;
+    :meth:`toystar.sph.build.Traversal.force`). ``values`` (N, 3) are copied
+    in; zeros without."""
+    a = np.zeros((3, n)).T
     if values is not None:
-        acc[...] = values
-    return acc
+        a[...] = values
+    return a
+
+
+def _component(a):
+    """``a`` itself if it is already a float64 :func:`component_array`, else
+    a copy that is one."""
+    if a.dtype == np.float64 and a.ndim == 2 and a.shape[1] == 3 and a.flags.f_contiguous:
+        return a
+    return component_array(len(a), np.asarray(a, dtype=np.float64))
+
+
+#: accelerations and positions share the layout
+acc_array = component_array
 
 
 @dataclass
@@ -53,7 +84,8 @@ class Particles:
 
     Attributes
     ----------
-    pos, vel, acc : (N, 3) position, velocity, acceleration.
+    pos, vel, acc : (N, 3) position, velocity, acceleration; ``pos`` and
+        ``acc`` are stored component by component (:func:`component_array`).
     mass, h : (N,) mass and smoothing length.
     rho, pressure : (N,) density and pressure from the last force evaluation.
     ids : (N,) int64 particle ids, 1..N, fixed for the run.
@@ -92,10 +124,10 @@ class Particles:
 
     @classmethod
     def create(cls, pos, vel, mass, h, body):
-        """Particles with the given state; ``acc`` zero (:func:`acc_array`)."""
+        """Particles with the given state; ``acc`` zero (:func:`component_array`)."""
         n = len(pos)
         return cls(
-            pos=np.ascontiguousarray(pos, dtype=np.float64),
+            pos=_component(pos),
             vel=np.ascontiguousarray(vel, dtype=np.float64),
             acc=acc_array(n),
             mass=np.ascontiguousarray(mass, dtype=np.float64),
@@ -113,6 +145,9 @@ class Particles:
     #: arrays that carry state from one step to the next (the others are
     #: recomputed from them by every force evaluation)
     STATE = ("pos", "vel", "mass", "h", "ids", "body")
+    #: arrays every force evaluation overwrites before it reads them: a
+    #: reorder lends their memory to the state (:meth:`reorder`)
+    SCRATCH = ("acc", "rho", "pressure")
     #: optional arrays that are reordered with the state when present
     OPTIONAL = ("u", "alpha", "divv", "vpred", "upred")
 
@@ -125,24 +160,27 @@ class Particles:
                 pairs.append((getattr(self, value), getattr(self, rate)))
         return pairs
 
-    def reorder(self, perm, xyz):
-        """Permute the state arrays (:attr:`STATE`) by ``perm`` (new[i] = old[perm[i]])
-        and write the new positions' components into ``xyz`` (3, N).
+    def reorder(self, perm):
+        """Permute the state arrays (:attr:`STATE`) and :attr:`OPTIONAL` by
+        ``perm`` (new[i] = old[perm[i]]); :attr:`SCRATCH` are left undefined.
 
-        Gathers into spare buffers kept from the previous call and swaps, so
-        no memory is allocated per step; one parallel pass for all arrays.
+        No memory is allocated per step, and the state needs no second copy:
+        the scratch arrays' memory takes the first pass's new arrays
+        (positions into ``acc``'s, masses and h into ``rho``'s and
+        ``pressure``'s), the second pass's go into the memory the first
+        freed, and the last freed memory becomes the scratch arrays (only the
+        bodies keep a spare buffer). Two parallel passes in all.
         """
-        old = [getattr(self, name) for name in self.STATE]
-        new = []
-        for name, arr in zip(self.STATE, old, strict=True):
-            spare = self._spare.get(name)
-            if spare is None or spare.shape != arr.shape or spare.dtype != arr.dtype:
-                spare = np.empty_like(arr)
-            new.append(spare)
-        _gather_state(perm, *old, *new, xyz)
-        for name, arr_old, arr_new in zip(self.STATE, old, new, strict=True):
-            setattr(self, name, arr_new)
-            self._spare[name] = arr_old
+        pos, vel, mass, h, ids, body = (getattr(self, name) for name in self.STATE)
+        body_o = _recast(self._spare.get("body"), body)
+        pos_o, mass_o, h_o = _recast(self.acc, pos), _recast(self.rho, mass), _recast(self.pressure, h)
+        _gather_first(perm, pos, mass, h, body, pos_o, mass_o, h_o, body_o)
+        vel_o, ids_o = _recast(pos, vel), _recast(mass, ids)
+        _gather_second(perm, vel, ids, vel_o, ids_o)
+        acc, rho, pressure = _recast(vel, self.acc), _recast(h, self.rho), _recast(ids, self.pressure)
+        self.pos, self.vel, self.mass, self.h, self.ids, self.body = pos_o, vel_o, mass_o, h_o, ids_o, body_o
+        self.acc, self.rho, self.pressure = acc, rho, pressure
+        self._spare["body"] = body
         for name in self.OPTIONAL:
             arr = getattr(self, name)
             if arr is None:

@@ -21,6 +21,7 @@ from .initial_conditions import file_particles, make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
 from .neighbours.cells import cell_side, sort_by_cell
+from .particles import component_array
 from .sph.build import Traversal, build
 from .sph.schemes import SCHEMES
 
@@ -126,6 +127,8 @@ class Simulation:
                 # start from each body's mean density: h = eta (V / N)^(1/d)
                 start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
                 self.p.h[:] = np.asarray(start_h)[self.p.body]
+        if not self.p.pos.flags.f_contiguous:  # the loops read pos.T's rows (particles.component_array)
+            self.p.pos = component_array(self.p.n, self.p.pos)
         # h is fixed per particle for the whole run (set by the initial
         # conditions or the snapshot), so what depends on it is computed once
         self.uniform_h = bool(self.p.h.min() == self.p.h.max()) and not cfg.adaptive_h
@@ -165,7 +168,6 @@ class Simulation:
         )
         if self.scheme_name == "standard":
             self._standard_arrays(fresh=not resume)
-        self._xyz = np.empty((3, self.p.n))  # contiguous components for the loops
         self.time = float(time)
         self.step_number = int(step)
         self.last_dt = 0.0  # the step that led to the current state
@@ -275,8 +277,8 @@ class Simulation:
         """Sort the particles into cells of side ``cell`` and return the
         :class:`~toystar.sph.build.Traversal`."""
         perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, cell, max(4 * p.n, 64))
-        p.reorder(perm, self._xyz)
-        x, y, z = self._xyz
+        p.reorder(perm)
+        x, y, z = p.pos.T
         return Traversal(self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once)
 
     #: relative change of h below which the h-rho iteration has converged
