@@ -11,16 +11,18 @@ results are bit-identical at any thread count.
 
 import numba
 
-jit = numba.njit(cache=True, fastmath=False, nogil=True)
-pjit = numba.njit(cache=True, fastmath=False, nogil=True, parallel=True)
+# no_cfunc_wrapper: the loops are never called as C callbacks, and the
+# wrapper costs compile time for every function
+jit = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=False, nogil=True)
+pjit = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=False, nogil=True, parallel=True)
 # The SPH sums may be reassociated (vectorised) and fused (FMA). Each
 # particle's sum is still computed by one thread with one instruction
 # sequence, so results stay bit-identical at any thread count; NaN and inf
 # keep their IEEE meaning (no 'nnan' / 'ninf'), so blow-ups are still seen.
 SUM_FLAGS = {"reassoc", "contract", "nsz"}
-pjit_sum = numba.njit(cache=True, fastmath=SUM_FLAGS, nogil=True, parallel=True)
-jit_sum = numba.njit(cache=True, fastmath=SUM_FLAGS, nogil=True)
-inline = numba.njit(cache=True, fastmath=False, inline="always")
+pjit_sum = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=SUM_FLAGS, nogil=True, parallel=True)
+jit_sum = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=SUM_FLAGS, nogil=True)
+inline = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=False, inline="always")
 prange = numba.prange
 
 

@@ -69,7 +69,7 @@ def _compile(fn, flavour, globs, tag):
     # error_model "numpy": a division by zero gives inf or nan, as numpy's
     # would, without a check and an exception path per division; a blow-up
     # is then reported by the driver's scan of the state after the step
-    return numba.njit(cache=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
+    return numba.njit(cache=True, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
 
 
 @functools.cache
