@@ -201,3 +201,25 @@ def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
     sim = Simulation(make_config(steps=20, **over))
     with pytest.raises(NumericalError, match=re.escape(term)):
         sim.run()
+
+
+def test_fused_closing_kick_equals_the_separate_passes(rng):
+    # add_external_kick = add_external, then v += half a, then the state
+    # scan: bit for bit, with a non-finite particle and one far out
+    from toystar.forces import add_external, add_external_kick
+    from toystar.particles import component_array
+    from toystar.simulation import _scan
+
+    n = 1001
+    pos, vel = component_array(n, rng.normal(size=(n, 3))), rng.normal(size=(n, 3))
+    acc = component_array(n, rng.normal(size=(n, 3)))
+    pos[7, 1] = 1e3
+    acc[11, 2] = np.nan
+    a1, v1 = acc.copy(), vel.copy()
+    add_external(a1, pos, v1, 0.3, 0.7)
+    v1 += 0.05 * a1
+    bad, r2max = add_external_kick(acc, pos, vel, 0.3, 0.7, 0.05)
+    np.testing.assert_array_equal(acc, a1)
+    np.testing.assert_array_equal(vel, v1)
+    assert (bad, r2max) == _scan(pos, a1)
+    assert bad == 1 and r2max == float(np.sum(pos[7] ** 2))

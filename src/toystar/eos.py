@@ -4,25 +4,28 @@ import math
 
 import numpy as np
 
-from ._numba import pjit, prange
+from ._numba import inline, pjit, prange
 
 
-@pjit
-def pressure_terms(rho, k, n, pressure, pr):
-    """P = k rho^(1 + 1/n) (eq. 2) and P / rho^2 into ``pressure`` and ``pr``.
+@inline
+def polytrope_terms(rho, k, n):
+    """P = k rho^(1 + 1/n) (eq. 2) and P / rho^2 of one density ``rho``.
 
     The force loop of eq. (10) needs P / rho^2; n = 1 (P = k rho^2, the
     report's case) avoids the general power.
     """
-    gamma = 1.0 + 1.0 / n
+    if n == 1.0:
+        p = k * rho * rho
+    else:
+        p = k * rho ** (1.0 + 1.0 / n)
+    return p, p / (rho * rho)
+
+
+@pjit
+def pressure_terms(rho, k, n, pressure, pr):
+    """:func:`polytrope_terms` (eq. 2) of every density into ``pressure`` and ``pr``."""
     for i in prange(rho.shape[0]):
-        r = rho[i]
-        if n == 1.0:
-            p = k * r * r
-        else:
-            p = k * r**gamma
-        pressure[i] = p
-        pr[i] = p / (r * r)
+        pressure[i], pr[i] = polytrope_terms(rho[i], k, n)
 
 
 def pressure(rho, k, n):

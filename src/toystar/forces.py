@@ -6,6 +6,8 @@
 :func:`toystar.exact.polytrope.equilibrium_gravity`).
 """
 
+import math
+
 import numpy as np
 
 from ._numba import pjit, prange
@@ -17,6 +19,34 @@ def add_external(acc, pos, vel, damping, gravity):
     for i in prange(acc.shape[0]):
         for k in range(3):
             acc[i, k] -= damping * vel[i, k] + gravity * pos[i, k]
+
+
+@pjit
+def add_external_kick(acc, pos, vel, damping, gravity, half):
+    """:func:`add_external`, then the leapfrog's closing kick v += half a
+    (eq. 14 as corrected), in one pass with the same arithmetic.
+
+    Returns the state check of :meth:`toystar.simulation.Simulation._check`
+    on the way: the number of particles with a non-finite |r|^2 or |a|^2,
+    and the largest finite |r|^2 (a count and a maximum: exact at any
+    thread count).
+    """
+    bad = 0
+    r2max = 0.0
+    for i in prange(acc.shape[0]):
+        r2 = 0.0
+        a2 = 0.0
+        for k in range(3):
+            a = acc[i, k] - (damping * vel[i, k] + gravity * pos[i, k])
+            acc[i, k] = a
+            vel[i, k] += half * a
+            r2 += pos[i, k] ** 2
+            a2 += a * a
+        if not (math.isfinite(r2) and math.isfinite(a2)):
+            bad += 1
+        else:
+            r2max = max(r2max, r2)
+    return bad, r2max
 
 
 def external_potential(pos, mass, gravity):

@@ -1,20 +1,14 @@
 """Time integrators, each declaring its order; registry :data:`INTEGRATORS`.
 
 An integrator advances a :class:`~toystar.particles.Particles` by ``dt``
-given ``accelerate(particles)``, which fills ``particles.acc`` from the
-current positions and velocities. On entry ``particles.acc`` must hold the
+given ``accelerate(particles, lag, kick)``, which fills ``particles.acc``
+from the current positions and velocities (``lag``: the time since the
+velocities' last kick) and then, with ``kick``, adds ``kick`` times it to
+the velocities in the same pass. On entry ``particles.acc`` must hold the
 acceleration at the current time.
 """
 
 from ._numba import pjit, prange
-
-
-@pjit
-def axpy(y, a, x):
-    """y += a x in place for (N, 3) arrays (parallel, no temporaries)."""
-    for i in prange(y.shape[0]):
-        for k in range(3):
-            y[i, k] += a * x[i, k]
 
 
 @pjit
@@ -50,14 +44,14 @@ def leapfrog_kdk(p, dt, accelerate):
     like v: u(t + dt/2) = u(t) + dt/2 du/dt(t), u(t + dt) = u(t + dt/2) +
     dt/2 du/dt(t + dt); so is a viscosity switch's alpha
     (:meth:`~toystar.particles.Particles.evolved`). ``accelerate(p, lag)`` is told the half step, so a
-    scheme whose forces depend on v and u can predict them to t + dt.
+    scheme whose forces depend on v and u can predict them to t + dt, and
+    makes the closing velocity kick with the external forces' pass.
     """
     half = 0.5 * dt
     kick_drift(p.pos, p.vel, p.acc, half, dt)
     for value, rate in p.evolved():
         axpy1(value, half, rate)
-    accelerate(p, half)
-    axpy(p.vel, half, p.acc)
+    accelerate(p, half, half)
     for value, rate in p.evolved():  # (arrays of the new cell order)
         axpy1(value, half, rate)
 

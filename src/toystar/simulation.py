@@ -16,7 +16,7 @@ import numpy as np
 
 from . import eos
 from ._numba import pjit, prange, set_threads
-from .forces import add_external, external_potential
+from .forces import add_external, add_external_kick, external_potential
 from .initial_conditions import file_particles, make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
@@ -172,6 +172,7 @@ class Simulation:
         self.step_number = int(step)
         self.last_dt = 0.0  # the step that led to the current state
         self.last_sweeps = 0  # density sweeps of the last adaptive-h solve
+        self._scanned = None  # the state check made by the last step's closing kick
         self._first_dt = None
         extent = max(
             (
@@ -240,8 +241,10 @@ class Simulation:
             return cell_side(p.h, self.cutoff, self.reach)
         return self._cell_size
 
-    def accelerate(self, p, lag=0.0):
-        """Fill ``p.rho``, ``p.pressure`` and ``p.acc`` for the current state.
+    def accelerate(self, p, lag=0.0, kick=None):
+        """Fill ``p.rho``, ``p.pressure`` and ``p.acc`` for the current state;
+        with ``kick``, then v += kick a (the leapfrog's closing kick), in the
+        external forces' pass (:func:`toystar.forces.add_external_kick`).
 
         ``lag``: time from the last force evaluation to the velocities held
         (the leapfrog's half step); the standard scheme's forces see the
@@ -271,7 +274,10 @@ class Simulation:
                 self.scheme.accelerate(t, p, self._work, self.cfg, dt=2.0 * lag)
             else:
                 self.scheme.accelerate(t, p, self._work, self.cfg)
-        add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
+        if kick is None:
+            add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
+        else:
+            self._scanned = add_external_kick(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity, kick)
 
     def _traversal(self, p, cell):
         """Sort the particles into cells of side ``cell`` and return the
@@ -431,11 +437,13 @@ class Simulation:
             self.last_dt = dt
         self.step_number += 1
         self._check()
+        self._scanned = None
 
     def _check(self):
         """Raise :class:`NumericalError` on non-finite values or runaway particles."""
         p = self.p
-        nbad, r2max = _scan(p.pos, p.acc)
+        # (the step's closing kick scanned the final positions and accelerations)
+        nbad, r2max = self._scanned if self._scanned is not None else _scan(p.pos, p.acc)
         if nbad == 0 and r2max <= self.runaway_radius**2:
             return
         r2 = np.einsum("ij,ij->i", p.pos, p.pos)

@@ -209,7 +209,10 @@ class Traversal:
         self.loops = loops
         self.scheme = loops.scheme
         self.x, self.y, self.z, self.m, self.h = x, y, z, m, h
-        self.inv_h = np.divide(1.0, h)
+        if loops.uniform and len(h):  # one value, not an array a step (a read-only view of stride 0)
+            self.inv_h = np.broadcast_to(np.divide(1.0, h[:1]), h.shape)
+        else:
+            self.inv_h = np.divide(1.0, h)
         self.start, self.lo, self.nc, self.cs = grid
         self.reach = reach
         self.cutoff = float(cutoff) if math.isfinite(cutoff) else math.inf

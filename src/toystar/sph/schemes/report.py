@@ -5,14 +5,14 @@ corrected by its NOTES:
 
 - eq. (11), density by summation with the self term (erratum 5):
   rho_i = sum_j m_j W(r_ij, h_i) = sigma_d / h_i^d sum_j m_j f(r_ij / h_i)
-- eq. (2), the polytrope P = k rho^(1 + 1/n), between the loops
-  (:func:`toystar.eos.pressure_terms`, giving ``pr`` = P / rho^2)
+- eq. (2), the polytrope P = k rho^(1 + 1/n), as each density is finished
+  (:func:`toystar.eos.polytrope_terms`, giving ``pr`` = P / rho^2)
 - eq. (10), the symmetric pressure acceleration
   a_i = - sum_{j != i} m_j (P_i / rho_i^2 + P_j / rho_j^2) grad_i W_ij
   with grad_i W_ij = 1/2 [grad W(r_ij, h_i) + grad W(r_ij, h_j)] for
   per-particle h (the report's for one h).
 
-Fields: ``D = (rho,)``, ``F = (pr,)``. Damping and gravity (eq. 17) are
+Fields: ``D = (rho, P, pr, (k, n))``, ``F = (pr,)``. Damping and gravity (eq. 17) are
 added by the driver (:mod:`toystar.forces`).
 """
 
@@ -63,9 +63,11 @@ def density_add(i, s, D):
 
 @interaction
 def density_finish(i, hi, D):
-    """rho_i = sigma_d / h_i^d sum_j m_j f(r_ij / h_i)."""
+    """rho_i = sigma_d / h_i^d sum_j m_j f(r_ij / h_i); then P_i (eq. 2) and
+    P_i / rho_i^2 with (k, n) = D[3]."""
     inv_h = 1.0 / hi
     D[0][i] *= K.sigma(DIM) * inv_h**DIM
+    D[1][i], D[2][i] = eos.polytrope_terms(D[0][i], D[3][0], D[3][1])
 
 
 # ---- force loop: eq. (10) ---------------------------------------------------
@@ -118,9 +120,8 @@ def work_arrays(n):
 
 
 def accelerate(t, p, work, cfg):
-    """One force evaluation: density (eq. 11) -> P (eq. 2) -> pair
+    """One force evaluation: density (eq. 11) and P (eq. 2) -> pair
     accelerations (eq. 10) into ``p.acc``; ``t`` a
     :class:`toystar.sph.build.Traversal` over the particles ``p``."""
-    t.density((p.rho,))
-    eos.pressure_terms(p.rho, cfg.k, cfg.n, p.pressure, work["pr"])
+    t.density((p.rho, p.pressure, work["pr"], np.array([cfg.k, cfg.n])))
     t.force((work["pr"],), p.acc)
