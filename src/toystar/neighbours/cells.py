@@ -54,15 +54,20 @@ def grid_point(x, y, z, dim):
 
 
 @pjit
-def _min_max(pos, c):
-    """Smallest and largest value of component c (a parallel reduction; min
-    and max do not depend on the order, so the result is exact)."""
-    lo = np.inf
-    hi = -np.inf
+def _bounds(pos):
+    """Smallest and largest value of each position component, in one pass
+    (parallel reductions; min and max do not depend on the order, so the
+    result is exact): lo0, lo1, lo2, hi0, hi1, hi2."""
+    lo0 = lo1 = lo2 = np.inf
+    hi0 = hi1 = hi2 = -np.inf
     for i in prange(pos.shape[0]):
-        lo = min(lo, pos[i, c])
-        hi = max(hi, pos[i, c])
-    return lo, hi
+        lo0 = min(lo0, pos[i, 0])
+        hi0 = max(hi0, pos[i, 0])
+        lo1 = min(lo1, pos[i, 1])
+        hi1 = max(hi1, pos[i, 1])
+        lo2 = min(lo2, pos[i, 2])
+        hi2 = max(hi2, pos[i, 2])
+    return lo0, lo1, lo2, hi0, hi1, hi2
 
 
 @pjit
@@ -112,8 +117,12 @@ def grid(pos, dim, cell_size, max_cells):
     ext = np.zeros(3)
     nc = np.ones(3, dtype=np.int64)
     k = axes(dim)
+    lo0, lo1, lo2, hi0, hi1, hi2 = _bounds(pos)
+    lows = (lo0, lo1, lo2)
+    highs = (hi0, hi1, hi2)
     for a in range(3 - dim, 3):
-        lo_a, hi_a = _min_max(pos, k[a])
+        lo_a = lows[k[a]]
+        hi_a = highs[k[a]]
         if math.isfinite(lo_a) and math.isfinite(hi_a):
             lo[a] = lo_a
             ext[a] = hi_a - lo_a
