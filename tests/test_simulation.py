@@ -204,8 +204,9 @@ def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
 
 
 def test_fused_closing_kick_equals_the_separate_passes(rng):
-    # add_external_kick = add_external, then v += half a, then the state
-    # scan: bit for bit, with a non-finite particle and one far out
+    # add_external_kick = eq. (17)'s external terms, then v += half a, then
+    # the state scan: bit for bit against numpy, with a non-finite particle
+    # and one far out; add_external leaves v alone
     from toystar.forces import add_external, add_external_kick
     from toystar.particles import component_array
     from toystar.simulation import _scan
@@ -215,9 +216,12 @@ def test_fused_closing_kick_equals_the_separate_passes(rng):
     acc = component_array(n, rng.normal(size=(n, 3)))
     pos[7, 1] = 1e3
     acc[11, 2] = np.nan
-    a1, v1 = acc.copy(), vel.copy()
-    add_external(a1, pos, v1, 0.3, 0.7)
-    v1 += 0.05 * a1
+    a1 = acc - (0.3 * vel + 0.7 * pos)
+    v1 = vel + 0.05 * a1
+    a0, v0 = acc.copy(), vel.copy()
+    add_external(a0, pos, v0, 0.3, 0.7)
+    np.testing.assert_array_equal(a0, a1)
+    np.testing.assert_array_equal(v0, vel)
     bad, r2max = add_external_kick(acc, pos, vel, 0.3, 0.7, 0.05)
     np.testing.assert_array_equal(acc, a1)
     np.testing.assert_array_equal(vel, v1)

@@ -13,18 +13,17 @@ import numpy as np
 from ._numba import pjit, prange
 
 
-@pjit
 def add_external(acc, pos, vel, damping, gravity):
-    """Add -eps v - g r (eq. 17) to ``acc`` in place; all arrays (N, 3)."""
-    for i in prange(acc.shape[0]):
-        for k in range(3):
-            acc[i, k] -= damping * vel[i, k] + gravity * pos[i, k]
+    """Add -eps v - g r (eq. 17) to ``acc`` in place; all arrays (N, 3)
+    (:func:`add_external_kick` without the kick)."""
+    add_external_kick(acc, pos, vel, damping, gravity, 0.0)
 
 
 @pjit
 def add_external_kick(acc, pos, vel, damping, gravity, half):
-    """:func:`add_external`, then the leapfrog's closing kick v += half a
-    (eq. 14 as corrected), in one pass with the same arithmetic.
+    """Add -eps v - g r (eq. 17) to ``acc`` in place, then (``half`` not 0)
+    the leapfrog's closing kick v += half a (eq. 14 as corrected), in one
+    pass; all arrays (N, 3).
 
     Returns the state check of :meth:`toystar.simulation.Simulation._check`
     on the way: the number of particles with a non-finite |r|^2 or |a|^2,
@@ -39,7 +38,8 @@ def add_external_kick(acc, pos, vel, damping, gravity, half):
         for k in range(3):
             a = acc[i, k] - (damping * vel[i, k] + gravity * pos[i, k])
             acc[i, k] = a
-            vel[i, k] += half * a
+            if half != 0.0:
+                vel[i, k] += half * a
             r2 += pos[i, k] ** 2
             a2 += a * a
         if not (math.isfinite(r2) and math.isfinite(a2)):

@@ -104,38 +104,35 @@ def _place(cid, counts, perm):
             counts[t, c] += 1
 
 
-@jit
 def grid(pos, dim, cell_size, max_cells):
     """Choose the grid: origin ``lo`` (3,), cells per axis ``nc`` (3,), side ``cs``.
 
     The side is ``cell_size`` unless the bounding box would need more than
     ``max_cells`` cells (particles flying apart); then it grows until it fits,
     which keeps memory O(N) and the search correct (larger cells only add
-    candidates).
+    candidates). (Python: a handful of operations once a step, on the bounds
+    from one parallel pass, :func:`_bounds`.)
     """
     lo = np.zeros(3)
     ext = np.zeros(3)
     nc = np.ones(3, dtype=np.int64)
-    k = axes(dim)
-    lo0, lo1, lo2, hi0, hi1, hi2 = _bounds(pos)
-    lows = (lo0, lo1, lo2)
-    highs = (hi0, hi1, hi2)
+    bounds = _bounds(pos)
     for a in range(3 - dim, 3):
-        lo_a = lows[k[a]]
-        hi_a = highs[k[a]]
+        c = (a + dim) % 3  # the component on grid axis a (see axes)
+        lo_a, hi_a = bounds[c], bounds[3 + c]
         if math.isfinite(lo_a) and math.isfinite(hi_a):
             lo[a] = lo_a
             ext[a] = hi_a - lo_a
         # else: non-finite positions (a blow-up the driver reports after the
         # step): one cell on this axis, so the sort still ends
-    cs = cell_size
+    cs = float(cell_size)
     if not math.isfinite(cs):
         return lo, nc, cs
     while True:
         total = 1.0
         for a in range(3 - dim, 3):
             nc[a] = int(ext[a] / cs) + 1
-            total *= nc[a]
+            total *= float(nc[a])
         if total <= max_cells:
             return lo, nc, cs
         cs *= 1.01 * (total / max_cells) ** (1.0 / dim)
@@ -206,14 +203,13 @@ def sort_by_cell(pos, dim, cell_size, max_cells):
     return _sort(pos, dim, cell_size, max_cells, numba.get_num_threads())
 
 
-@jit
 def _sort(pos, dim, cell_size, max_cells, threads):
     """:func:`sort_by_cell` with ``threads`` chunks."""
     n = pos.shape[0]
     lo, nc, cs = grid(pos, dim, cell_size, max_cells)
-    ncell = nc[0] * nc[1] * nc[2]
+    ncell = int(nc.prod())
     if ncell >= 2**31 or n >= 2**31:
-        raise ValueError("sort_by_cell: 2^31 particles or cells or more")
+        raise ValueError(f"sort_by_cell: {n} particles in {ncell} cells; at most 2^31 - 1 of each")
     # a stable parallel counting sort: each thread counts one chunk of the
     # particles per cell, the slots are laid out cell by cell and, within a
     # cell, chunk by chunk, and each thread places its chunk in order. The
@@ -224,6 +220,17 @@ def _sort(pos, dim, cell_size, max_cells, threads):
     counts = np.zeros((nchunk, ncell), dtype=np.int32)
     _bin(pos, dim, lo, nc, cs, cid, counts)
     start = np.empty(ncell + 1, dtype=np.int64)
+    _slots(counts, start)
+    perm = np.empty(n, dtype=np.int32)
+    _place(cid, counts, perm)
+    return perm, start, lo, nc, cs
+
+
+@jit
+def _slots(counts, start):
+    """Each (chunk, cell)'s first slot into ``counts`` (cell by cell, chunk
+    by chunk within a cell) and each cell's first slot into ``start``."""
+    nchunk, ncell = counts.shape
     slot = 0
     for c in range(ncell):
         start[c] = slot
@@ -232,9 +239,6 @@ def _sort(pos, dim, cell_size, max_cells, threads):
             counts[t, c] = slot
             slot += k
     start[ncell] = slot
-    perm = np.empty(n, dtype=np.int32)
-    _place(cid, counts, perm)
-    return perm, start, lo, nc, cs
 
 
 @jit
