@@ -209,7 +209,6 @@ def test_fused_closing_kick_equals_the_separate_passes(rng):
     # and one far out; add_external leaves v alone
     from toystar.forces import add_external, add_external_kick
     from toystar.particles import component_array
-    from toystar.simulation import _scan
 
     n = 1001
     pos, vel = component_array(n, rng.normal(size=(n, 3))), rng.normal(size=(n, 3))
@@ -225,5 +224,6 @@ def test_fused_closing_kick_equals_the_separate_passes(rng):
     bad, r2max = add_external_kick(acc, pos, vel, 0.3, 0.7, 0.05)
     np.testing.assert_array_equal(acc, a1)
     np.testing.assert_array_equal(vel, v1)
-    assert (bad, r2max) == _scan(pos, a1)
-    assert bad == 1 and r2max == float(np.sum(pos[7] ** 2))
+    finite = np.isfinite(np.einsum("ij,ij->i", a1, a1))
+    assert bad == int(np.sum(~finite)) == 1
+    assert r2max == float(np.max(np.einsum("ij,ij->i", pos, pos)[finite])) == float(np.sum(pos[7] ** 2))

@@ -21,13 +21,6 @@ def polytrope_terms(rho, k, n):
     return p, p / (rho * rho)
 
 
-@pjit
-def pressure_terms(rho, k, n, pressure, pr):
-    """:func:`polytrope_terms` (eq. 2) of every density into ``pressure`` and ``pr``."""
-    for i in prange(rho.shape[0]):
-        pressure[i], pr[i] = polytrope_terms(rho[i], k, n)
-
-
 def pressure(rho, k, n):
     """P = k rho^(1 + 1/n), report eq. (2)."""
     return k * np.power(rho, 1.0 + 1.0 / n)

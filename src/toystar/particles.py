@@ -63,16 +63,12 @@ def component_array(n, values=None):
     return a
 
 
-def _component(a):
+def as_component_array(a):
     """``a`` itself if it is already a float64 :func:`component_array`, else
     a copy that is one."""
     if a.dtype == np.float64 and a.ndim == 2 and a.shape[1] == 3 and a.flags.f_contiguous:
         return a
     return component_array(len(a), np.asarray(a, dtype=np.float64))
-
-
-#: accelerations and positions share the layout
-acc_array = component_array
 
 
 @dataclass
@@ -127,9 +123,9 @@ class Particles:
         """Particles with the given state; ``acc`` zero (:func:`component_array`)."""
         n = len(pos)
         return cls(
-            pos=_component(pos),
+            pos=as_component_array(pos),
             vel=np.ascontiguousarray(vel, dtype=np.float64),
-            acc=acc_array(n),
+            acc=component_array(n),
             mass=np.ascontiguousarray(mass, dtype=np.float64),
             h=np.ascontiguousarray(h, dtype=np.float64),
             rho=np.zeros(n),

@@ -21,7 +21,7 @@ from .initial_conditions import file_particles, make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
 from .neighbours.cells import cell_side, sort_by_cell
-from .particles import component_array
+from .particles import as_component_array
 from .sph.build import Traversal, build
 from .sph.schemes import SCHEMES
 
@@ -32,25 +32,6 @@ class NumericalError(RuntimeError):
 
 #: particles farther than this many initial extents from the origin count as a blow-up
 RUNAWAY_FACTOR = 1.0e4
-
-
-@pjit
-def _scan(pos, acc):
-    """Number of particles with non-finite position or acceleration, and max |r|^2.
-
-    A parallel reduction, but a count and a maximum do not depend on the
-    order of the terms, so the result is exact at any thread count.
-    """
-    bad = 0
-    r2max = 0.0
-    for i in prange(pos.shape[0]):
-        r2 = pos[i, 0] ** 2 + pos[i, 1] ** 2 + pos[i, 2] ** 2
-        a2 = acc[i, 0] ** 2 + acc[i, 1] ** 2 + acc[i, 2] ** 2
-        if not (math.isfinite(r2) and math.isfinite(a2)):
-            bad += 1
-        else:
-            r2max = max(r2max, r2)
-    return bad, r2max
 
 
 @pjit
@@ -127,8 +108,7 @@ class Simulation:
                 # start from each body's mean density: h = eta (V / N)^(1/d)
                 start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
                 self.p.h[:] = np.asarray(start_h)[self.p.body]
-        if not self.p.pos.flags.f_contiguous:  # the loops read pos.T's rows (particles.component_array)
-            self.p.pos = component_array(self.p.n, self.p.pos)
+        self.p.pos = as_component_array(self.p.pos)  # the loops read the rows of pos.T
         # h is fixed per particle for the whole run (set by the initial
         # conditions or the snapshot), so what depends on it is computed once
         self.uniform_h = bool(self.p.h.min() == self.p.h.max()) and not cfg.adaptive_h
@@ -442,8 +422,9 @@ class Simulation:
     def _check(self):
         """Raise :class:`NumericalError` on non-finite values or runaway particles."""
         p = self.p
-        # (the step's closing kick scanned the final positions and accelerations)
-        nbad, r2max = self._scanned if self._scanned is not None else _scan(p.pos, p.acc)
+        # the step's closing kick scanned the final positions and accelerations
+        # (toystar.forces.add_external_kick)
+        nbad, r2max = self._scanned
         if nbad == 0 and r2max <= self.runaway_radius**2:
             return
         r2 = np.einsum("ij,ij->i", p.pos, p.pos)

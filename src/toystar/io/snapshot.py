@@ -308,14 +308,14 @@ def read_snapshot(path) -> Snapshot:
 
 def particles_from_snapshot(snap):
     """Rebuild a :class:`~toystar.particles.Particles` from a snapshot, order kept."""
-    from ..particles import Particles, acc_array
+    from ..particles import Particles, component_array
 
     p = Particles.create(snap.pos, snap.vel, snap.mass, snap.h, snap.body)
     p.ids = np.ascontiguousarray(snap.ids, dtype=np.int64)
     p.rho = np.ascontiguousarray(snap.rho, dtype=np.float64)
     p.pressure = np.ascontiguousarray(snap.pressure, dtype=np.float64)
     if snap.acc is not None:
-        p.acc = acc_array(p.n, np.asarray(snap.acc, dtype=np.float64))
+        p.acc = component_array(p.n, np.asarray(snap.acc, dtype=np.float64))
     if snap.extra and "du" in snap.extra:  # the energy equation ran: u is evolved state
         p.u = np.ascontiguousarray(snap.u, dtype=np.float64)
     for attr, arr in (snap.extra or {}).items():

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..kernels import get_kernel
 from ..neighbours.cells import cell_side, sort_by_cell
-from ..particles import acc_array
+from ..particles import component_array
 from .build import Traversal, build
 from .schemes import SCHEMES
 
@@ -93,7 +93,7 @@ def evaluate(
     if pair_once and not (cut and reach == 1 and not all_pairs):
         raise ValueError("pair_once needs a finite cutoff (a compact or cut kernel), reach 1 and the cell list")
     t = Traversal(loops, x, y, z, mass, h, (start, lo, nc, cs), reach, cutoff, pair_once)
-    p = SimpleNamespace(rho=np.empty(npart), pressure=np.empty(npart), acc=acc_array(npart))
+    p = SimpleNamespace(rho=np.empty(npart), pressure=np.empty(npart), acc=component_array(npart))
     params = SimpleNamespace(k=k, n=n, **(standard or {}))
     if scheme == "standard":
         # vel, u, alpha in the cell order; outputs du and vsig

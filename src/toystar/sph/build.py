@@ -255,7 +255,7 @@ class Traversal:
         """Run the scheme's force loop on its fields ``F``; ``acc`` (N, 3) gets
         the pair accelerations. The pair-once loop accumulates into the
         components of an ``acc`` stored component by component
-        (:func:`toystar.particles.acc_array`) directly, and into work arrays
+        (:func:`toystar.particles.component_array`) directly, and into work arrays
         copied to ``acc`` otherwise."""
         with _codegen(self.loops.dim):
             self._force(F, acc)
