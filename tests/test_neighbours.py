@@ -36,18 +36,25 @@ def test_sort_is_stable_and_groups_cells(rng):
 
 
 @pytest.mark.parametrize("layout", ["C", "F"])
-def test_parallel_sort_is_the_serial_sort_at_any_chunk_count(layout, rng):
+@pytest.mark.parametrize("dim", [2, 3])
+def test_parallel_sort_is_the_serial_sort_at_any_chunk_count(layout, dim, rng):
     # the chunked counting sort (one chunk a thread) equals numpy's stable
-    # sort of the cell index, for 1 to 7 chunks, on either memory layout
+    # sort of the cell index, for 1 to 7 chunks, on either memory layout; in
+    # 3D the innermost axis (z) has SUBDIVISION[3] = 2 cells per side cs
     pos = np.zeros((3001, 3), order=layout)
-    pos[:, :2] = rng.uniform(0, 1, (3001, 2))
+    pos[:, :dim] = rng.uniform(0, 1, (3001, dim))
     pos[:40] = pos[40:80]  # ties: particles on top of each other
-    results = [cells._sort(pos, 2, 0.05, 20_000, threads) for threads in (1, 2, 3, 7)]
+    side = 0.05 if dim == 2 else 0.2
+    results = [cells._sort(pos, dim, side, 20_000, threads) for threads in (1, 2, 3, 7)]
     perm, start, lo, nc, cs = results[0]
+    assert cs == side
     inv = 1.0 / cs
-    cx = np.clip(((pos[:, 0] - lo[1]) * inv).astype(np.int64), 0, nc[1] - 1)
-    cy = np.clip(((pos[:, 1] - lo[2]) * inv).astype(np.int64), 0, nc[2] - 1)
-    cid = cx * nc[2] + cy
+    sub = {2: 1, 3: 2}[dim]
+    assert nc[2] == int((pos[:, dim - 1].max() - lo[2]) / cs * sub) + 1
+    cid = np.zeros(len(pos), dtype=np.int64)
+    for a, k in enumerate(cells.axes(dim)):  # grid axis a holds component k
+        scale = inv * sub if a == 2 else inv
+        cid = cid * nc[a] + np.clip(((pos[:, k] - lo[a]) * scale).astype(np.int64), 0, nc[a] - 1)
     np.testing.assert_array_equal(perm, np.argsort(cid, kind="stable"))
     np.testing.assert_array_equal(start, np.searchsorted(np.sort(cid), np.arange(nc.prod() + 1)))
     for other in results[1:]:

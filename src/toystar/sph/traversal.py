@@ -63,7 +63,7 @@ import math
 import numpy as np
 
 from .._numba import prange
-from ..neighbours.cells import grid_point, stencil
+from ..neighbours.cells import SUBDIVISION, grid_point, stencil
 
 # Bound by toystar.sph.build for each compiled copy (see the module docstring).
 S = None
@@ -113,7 +113,7 @@ def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reac
     inv_hi = inv_h[i]
     rc2 = (cutoff * hi) ** 2
     g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach, DIM)
     ci = S.density_start(i, D)
     s = S.density_zero()
     for a in range(a0, a1):
@@ -160,7 +160,7 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
         norm_i = sig * inv_hi ** (DIM + 1)  # dW/dr = norm f'(q)
         rci2 = (cutoff * h[i]) ** 2
         g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach)
+        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach, DIM)
         for a in range(a0, a1):
             for b in range(b0, b1):
                 row = (a * nc[1] + b) * nc[2]
@@ -225,10 +225,10 @@ def _force_sum(i, own, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, r
     for part in range(0 if own else 1, 2 if bidx.shape[0] > 0 else 1):
         if part == 0:
             st, gnc = start, nc
-            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut))
+            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), DIM)
         else:
             st, gnc = bstart, bnc
-            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, blo, bnc, bcs, 1)
+            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, blo, bnc, bcs, 1, DIM)
         for a in range(a0, a1):
             for b in range(b0, b1):
                 row = (a * gnc[1] + b) * gnc[2]
@@ -274,7 +274,9 @@ def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F,
 # grid axes 0 and 1); a particle's partners are the later particles of its
 # own cell, the next cell of its row, and the three cells of each "forward"
 # row: (a, b+1), and in 3D also (a+1, b-1), (a+1, b), (a+1, b+1) (in 1D and
-# 2D axis 0 has a single cell). Processing row (a, b) writes to particles of
+# 2D axis 0 has a single cell). In 3D the cells of a row are half as wide
+# (toystar.neighbours.cells.SUBDIVISION): "next" and "three" are then the
+# next 2 and the 5 cells within one side. Processing row (a, b) writes to particles of
 # rows with the same or the next index on the outermost active axis only, so
 # rows of even index on that axis are processed in parallel, then rows of
 # odd index. Each particle then receives its contributions in a fixed order
@@ -285,20 +287,23 @@ def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F,
 
 
 def _row_span(a, b, c, nc, start):
-    """Candidates in cells c-1 .. c+1 of row (a, b): one range of particles,
-    empty when the row lies outside the grid."""
+    """Candidates in cells c-s .. c+s of row (a, b) (s = SUBDIVISION[DIM],
+    the innermost axis's cells per side, so one side either way): one range
+    of particles, empty when the row lies outside the grid."""
     if a >= nc[0] or b < 0 or b >= nc[1]:
         return 0, 0
+    sub = SUBDIVISION[DIM]
     row = (a * nc[1] + b) * nc[2]
-    return start[row + max(c - 1, 0)], start[row + min(c + 2, nc[2])]
+    return start[row + max(c - sub, 0)], start[row + min(c + sub + 1, nc[2])]
 
 
 def _cell_spans(a, b, c, nc, start):
     """Partners of the particles of cell c of row (a, b): the end of the own
-    and next cell of the row (the range starts after each particle), then the
-    spans of the forward rows (a, b+1), (a+1, b-1), (a+1, b), (a+1, b+1)."""
+    and next s cells of the row (one side; the range starts after each
+    particle), then the spans of the forward rows (a, b+1), (a+1, b-1),
+    (a+1, b), (a+1, b+1)."""
     row = (a * nc[1] + b) * nc[2]
-    end = start[row + min(c + 2, nc[2])]
+    end = start[row + min(c + SUBDIVISION[DIM] + 1, nc[2])]
     return (
         end,
         _row_span(a, b + 1, c, nc, start),
