@@ -101,9 +101,17 @@ def density_zero():
 
 @interaction
 def _velocity_terms(ci, j, dx, dy, dz, D):
-    """v_ij . r_ij and the components of v_ij x r_ij (v_ij = v_i - v_j)."""
+    """v_ij . r_ij and the components of v_ij x r_ij (v_ij = v_i - v_j).
+    Components past DIM are zero, and so are the terms they multiply: they
+    are left out (the loads of v_j's unused components too; LLVM may not
+    drop a product with 0.0 itself, as it would be NaN for an infinite factor):
+    in 2D only the z component of the curl remains, in 1D neither."""
     vx = ci[1] - D[3][j, 0]
+    if DIM == 1:
+        return vx * dx, 0.0, 0.0, 0.0
     vy = ci[2] - D[3][j, 1]
+    if DIM == 2:
+        return vx * dx + vy * dy, 0.0, 0.0, vx * dy - vy * dx
     vz = ci[3] - D[3][j, 2]
     return vx * dx + vy * dy + vz * dz, vy * dz - vz * dy, vz * dx - vx * dz, vx * dy - vy * dx
 
@@ -118,7 +126,8 @@ def density_gather(s, ci, j, mj, dx, dy, dz, r, fi, dfi, D):
     vr, cx, cy, cz = _velocity_terms(ci, j, dx, dy, dz, D)
     w = mj * dfi / max(r, 1e-300)
     return (
-        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr, s[3] + w * cx, s[4] + w * cy, s[5] + w * cz,
+        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr,
+        s[3] + w * cx if DIM == 3 else s[3], s[4] + w * cy if DIM == 3 else s[4], s[5] + w * cz if DIM >= 2 else s[5],
     )  # fmt: skip
 
 
@@ -132,13 +141,16 @@ def density_both(s, ci, i, j, mi, mj, dx, dy, dz, r, fi, dfi, fj, dfj, D):
     D[0][j] += mi * fj
     D[1][j] += mi * (DIM * fj + qj * dfj)
     D[4][j] += wj * vr
-    D[5][j, 0] += wj * cx
-    D[5][j, 1] += wj * cy
-    D[5][j, 2] += wj * cz
+    if DIM == 3:
+        D[5][j, 0] += wj * cx
+        D[5][j, 1] += wj * cy
+    if DIM >= 2:
+        D[5][j, 2] += wj * cz
     q = r * ci[0]
     w = mj * dfi * inv_r
     return (
-        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr, s[3] + w * cx, s[4] + w * cy, s[5] + w * cz,
+        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr,
+        s[3] + w * cx if DIM == 3 else s[3], s[4] + w * cy if DIM == 3 else s[4], s[5] + w * cz if DIM >= 2 else s[5],
     )  # fmt: skip
 
 
@@ -202,7 +214,11 @@ def force_zero():
 def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     """The pair's g (momentum), its terms of du_i/dt and du_j/dt per unit
     partner mass, and v_sig,ij."""
-    vr = (ci[0] - F[0][j, 0]) * dx + (ci[1] - F[0][j, 1]) * dy + (ci[2] - F[0][j, 2]) * dz
+    vr = (ci[0] - F[0][j, 0]) * dx  # v_ij . r_ij, components up to DIM (see _velocity_terms)
+    if DIM >= 2:
+        vr += (ci[1] - F[0][j, 1]) * dy
+    if DIM == 3:
+        vr += (ci[2] - F[0][j, 2]) * dz
     pr_j = F[1][j]
     rho_bar = 0.5 * (ci[4] + F[2][j])
     c_j = F[3][j]
