@@ -167,6 +167,18 @@ def cell_coord(x, lo, inv_cs, nc):
 
 
 @inline
+def cell_of(g0, g1, g2, lo, nc, cs, dim):
+    """Cell coordinates (on grid axes 0, 1, 2) of grid point (g0, g1, g2),
+    as :func:`sort_by_cell` assigns them."""
+    inv_cs = 1.0 / cs
+    return (
+        cell_coord(g0, lo[0], inv_cs, nc[0]),
+        cell_coord(g1, lo[1], inv_cs, nc[1]),
+        cell_coord(g2, lo[2], inv_cs * SUBDIVISION[dim], nc[2]),
+    )
+
+
+@inline
 def stencil(g0, g1, g2, lo, nc, cs, reach, dim):
     """The cells within ``reach`` sides ``cs`` of grid point (g0, g1, g2)
     (``reach`` cells on the outer axes, ``reach * SUBDIVISION[dim]`` on the
@@ -183,11 +195,8 @@ def stencil(g0, g1, g2, lo, nc, cs, reach, dim):
     innermost cells c0 .. c1 - 1, whose particles are the one range
     ``start[(a * nc[1] + b) * nc[2] + c0] : start[(a * nc[1] + b) * nc[2] + c1]``.
     """
-    inv_cs = 1.0 / cs
     sub = SUBDIVISION[dim]
-    ca = cell_coord(g0, lo[0], inv_cs, nc[0])
-    cb = cell_coord(g1, lo[1], inv_cs, nc[1])
-    cc = cell_coord(g2, lo[2], inv_cs * sub, nc[2])
+    ca, cb, cc = cell_of(g0, g1, g2, lo, nc, cs, dim)
     return (
         max(ca - reach, 0),
         min(ca + reach + 1, nc[0]),
@@ -339,12 +348,19 @@ def large_grid(x, y, z, h, large, dim, cutoff):
     """The grid of the large particles ``large`` (indices, ascending): cells
     of side cutoff * (their largest h), searched with reach 1.
 
-    Returns ``(bidx, bstart, blo, bnc, bcs)``: ``bidx`` the indices in that
-    grid's cell order, the rest as :func:`sort_by_cell` returns them (an
-    empty grid when there are none).
+    Returns ``(bidx, bstart, blo, bnc, bcs, bpos)``: ``bidx`` the indices in
+    that grid's cell order, the next four as :func:`sort_by_cell` returns
+    them, and ``bpos`` (4, M) their x, y, z and h in that order: every
+    particle scans this grid for its large partners, and contiguous copies
+    keep those candidate tests in cache (reading x[bidx[k]] missed it at
+    nearly every candidate: disc2d-full at N = 1e6 spent 0.1 s a step there).
+    An empty grid when there are none.
     """
     if len(large) == 0:
-        return np.empty(0, np.int64), np.zeros(2, np.int64), np.zeros(3), np.ones(3, np.int64), math.inf
+        empty = (np.empty(0, np.int64), np.zeros(2, np.int64), np.zeros(3), np.ones(3, np.int64), math.inf)
+        return (*empty, np.zeros((4, 0)))
     pos = np.stack((x[large], y[large], z[large]), axis=1)
     perm, start, lo, nc, cs = sort_by_cell(pos, dim, cutoff * float(h[large].max()), 4 * len(large) + 64)
-    return np.ascontiguousarray(large[perm]), start, lo, nc, float(cs)
+    bidx = np.ascontiguousarray(large[perm])
+    bpos = np.stack((x[bidx], y[bidx], z[bidx], h[bidx]))
+    return bidx, start, lo, nc, float(cs), bpos

@@ -228,9 +228,13 @@ class Traversal:
         return Traversal(self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once)
 
     def large_grid(self):
-        """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`), built once."""
+        """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`)
+        and the flags (N,) of :func:`toystar.sph.traversal.force_pairs`, built once."""
         if self._large_grid is None:
-            self._large_grid = large_grid(self.x, self.y, self.z, self.h, self.large, self.loops.dim, self.cutoff)
+            grid = large_grid(self.x, self.y, self.z, self.h, self.large, self.loops.dim, self.cutoff)
+            # and the flags of the force loop's second pass (toystar.sph.traversal.force_pairs)
+            mark = np.zeros(len(self.x) if len(self.large) else 0, dtype=np.bool_)
+            self._large_grid = (*grid, mark)
         return self._large_grid
 
     def density(self, D, subset=None):

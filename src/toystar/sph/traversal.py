@@ -63,7 +63,7 @@ import math
 import numpy as np
 
 from .._numba import prange
-from ..neighbours.cells import SUBDIVISION, grid_point, stencil
+from ..neighbours.cells import SUBDIVISION, cell_of, grid_point, stencil
 
 # Bound by toystar.sph.build for each compiled copy (see the module docstring).
 S = None
@@ -178,7 +178,9 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
                         ay -= m[j] * g * dy
                         az -= m[j] * g * dz
     else:
-        s, ax, ay, az = _force_sum(i, True, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F)
+        s, ax, ay, az = _force_sum(
+            i, True, False, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F
+        )
     acc[i, 0] = ax
     acc[i, 1] = ay
     acc[i, 2] = az
@@ -193,14 +195,15 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
 # radius cutoff h exceeds ``reach`` cells is *large* (h > hcut). Its own sums
 # take a wider stencil (:func:`_reach`), and its pairs with the small
 # particles' sums come from a second grid holding only the large particles,
-# ``B = (bidx, bstart, blo, bnc, bcs)``: ``bidx`` their indices in that
-# grid's cell order, cells of side cutoff * (their largest h), searched with
-# reach 1 (toystar.neighbours.cells.large_grid). Every pair with a large
+# ``B = (bidx, bstart, blo, bnc, bcs, bpos)``: ``bidx`` their indices in that
+# grid's cell order, ``bpos`` their x, y, z and h in that order, cells of
+# side cutoff * (their largest h), searched with reach 1
+# (toystar.neighbours.cells.large_grid). Every pair with a large
 # particle is then summed by each side for itself (a gather), in an order
 # fixed by the grids alone.
 
 
-def _force_sum(i, own, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F):
+def _force_sum(i, own, apart, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F):
     """Particle i's force sums with a per-particle h, gathered: with ``own``
     its pairs with the small particles of the cell list (stencil of
     :func:`_reach`), then always its pairs with the large particles j != i
@@ -208,9 +211,15 @@ def _force_sum(i, own, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, r
     gradient cut at its own h. Returns the scheme's accumulators ``s`` and
     the pair acceleration (ax, ay, az).
 
+    With ``apart`` only the partners outside i's pair-once block (the cells
+    the pair-once loop pairs i with, :func:`_in_block`; the others it has
+    summed already), and the small partners found are flagged in ``mark``
+    (B's last array; their side of the pair is then added by
+    :func:`_force_extra`).
+
     One loop nest serves both grids (part 0 the cell list, part 1 the large
     particles' grid), so the scheme's pair terms are compiled once here."""
-    bidx, bstart, blo, bnc, bcs = B
+    bidx, bstart, blo, bnc, bcs, bpos, mark = B
     sig = K.sigma(DIM)
     xi = x[i]
     yi = y[i]
@@ -219,47 +228,74 @@ def _force_sum(i, own, ci, s, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, r
     norm_i = sig * inv_hi ** (DIM + 1)
     rci2 = (cutoff * h[i]) ** 2
     g0, g1, g2 = grid_point(xi, yi, zi, DIM)
+    ca, cb, cc = cell_of(g0, g1, g2, lo, nc, cs, DIM)
+    sub = SUBDIVISION[DIM]
     ax = 0.0
     ay = 0.0
     az = 0.0
     for part in range(0 if own else 1, 2 if bidx.shape[0] > 0 else 1):
+        # candidates' x, y, z and h: the particle arrays, or the large grid's copies
         if part == 0:
             st, gnc = start, nc
+            px, py, pz, ph = x, y, z, h
             a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), DIM)
         else:
             st, gnc = bstart, bnc
+            px, py, pz, ph = bpos[0], bpos[1], bpos[2], bpos[3]
             a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, blo, bnc, bcs, 1, DIM)
         for a in range(a0, a1):
             for b in range(b0, b1):
                 row = (a * gnc[1] + b) * gnc[2]
-                for k in range(st[row + c0], st[row + c1]):
-                    j = k if part == 0 else bidx[k]
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    r2 = dx * dx + dy * dy + dz * dz
-                    hj = h[j]
-                    rcj2 = (cutoff * hj) ** 2
-                    if (r2 < rci2 or r2 < rcj2) and r2 > 0.0 and (part == 1 or hj <= hcut):
-                        r = math.sqrt(r2)
-                        inv_r = 1.0 / r
-                        fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
-                        inv_hj = inv_h[j]
-                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
-                        g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
-                        ax -= m[j] * g * dx
-                        ay -= m[j] * g * dy
-                        az -= m[j] * g * dz
+                # the row's cells, less (part 0, apart) those of i's block: two ranges
+                e0, e1 = c1, c1
+                if part == 0 and apart and abs(a - ca) <= 1 and abs(b - cb) <= 1:
+                    e0 = max(min(cc + sub + 1, c1), c0)
+                    c1_ = min(max(cc - sub, c0), c1)
+                else:
+                    c1_ = c1
+                for k0, k1 in ((st[row + c0], st[row + c1_]), (st[row + e0], st[row + e1])):
+                    for k in range(k0, k1):
+                        dx = xi - px[k]
+                        dy = yi - py[k] if DIM >= 2 else 0.0
+                        dz = zi - pz[k] if DIM == 3 else 0.0
+                        r2 = dx * dx + dy * dy + dz * dz
+                        hj = ph[k]
+                        rcj2 = (cutoff * hj) ** 2
+                        if (r2 < rci2 or r2 < rcj2) and r2 > 0.0 and (part == 1 or hj <= hcut):
+                            if part == 1 and apart and _in_block(ca, cb, cc, px[k], py[k], pz[k], lo, nc, cs):
+                                continue
+                            j = k if part == 0 else bidx[k]
+                            if part == 0 and apart:
+                                mark[j] = True
+                            r = math.sqrt(r2)
+                            inv_r = 1.0 / r
+                            fi = norm_i * K.df(r * inv_hi, DIM) * inv_r if r2 < rci2 else 0.0
+                            inv_hj = inv_h[j]
+                            fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r if r2 < rcj2 else 0.0
+                            g, s = S.force_gather(s, ci, j, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                            ax -= m[j] * g * dx
+                            ay -= m[j] * g * dy
+                            az -= m[j] * g * dz
     return s, ax, ay, az
 
 
-def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az):
-    """The pairs of particle i that the pair-once force loop leaves out
-    (those with a large particle), added to its sums (:func:`_force_sum`:
-    a large i gathers all its pairs with the small particles too)."""
+def _in_block(ca, cb, cc, xj, yj, zj, lo, nc, cs):
+    """Whether the particle at (xj, yj, zj) lies in the pair-once block of
+    cell (ca, cb, cc): cells within 1 on the outer axes and SUBDIVISION[DIM]
+    on the innermost (the pairs :func:`_cell_spans` hands out, either way)."""
+    g0, g1, g2 = grid_point(xj, yj, zj, DIM)
+    ja, jb, jc = cell_of(g0, g1, g2, lo, nc, cs, DIM)
+    return abs(ja - ca) <= 1 and abs(jb - cb) <= 1 and abs(jc - cc) <= SUBDIVISION[DIM]
+
+
+def _force_extra(i, own, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az):
+    """The pairs of particle i that the pair-once force loop leaves out,
+    those across its block with a large particle (:func:`_force_sum` with
+    ``apart``), added to its sums; with ``own`` (i large) those with small
+    partners too, which are flagged in ``B``'s ``mark``."""
     ci = S.force_start(i, F)
     s, sx, sy, sz = _force_sum(
-        i, h[i] > hcut, ci, S.force_zero(), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, 1, hcut, B, F
+        i, own, True, ci, S.force_zero(), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, 1, hcut, B, F
     )
     ax[i] += sx
     if DIM >= 2:
@@ -399,8 +435,8 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D):
 
 
 def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az):
-    """Each pair once for the pairs of small particles (h <= ``hcut``) of row
-    (a, b): the scheme's force terms, the pair acceleration added to i and,
+    """Each pair once for the pairs of row (a, b) (the blocks of
+    :func:`_cell_spans`): the scheme's force terms, the pair acceleration added to i and,
     with m_i for m_j, taken from j; each side's kernel gradient cut at
     ``cutoff`` times its own h (see :func:`_density_row`). r = 0 (a coincident particle) has dx = 0
     and f'(0) = 0; the max() only avoids 0 / 0."""
@@ -409,8 +445,6 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
         for i in range(start[row + c], start[row + c + 1]):
-            if not UNIFORM_H and h[i] > hcut:
-                continue  # a large particle: all its pairs are left to _force_extra
             xi = x[i]
             yi = y[i]
             zi = z[i]
@@ -431,8 +465,8 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                     r2 = dx * dx + dy * dy + dz * dz
                     if not UNIFORM_H:
                         rcj2 = (cutoff * h[j]) ** 2
-                        if h[j] > hcut or (r2 >= rci2 and r2 >= rcj2):
-                            continue  # a large particle's pair (left to _force_extra), or beyond both radii
+                        if r2 >= rci2 and r2 >= rcj2:
+                            continue  # beyond both radii
                     r = math.sqrt(r2)
                     inv_r = 1.0 / max(r, 1e-300)
                     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
@@ -463,9 +497,11 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
 
 
 def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, copy, acc):
-    """Force loop, each pair once for the pairs of small particles; then the
-    pairs with a large particle (``large``: h > ``hcut``), each side
-    gathering its own (:func:`_force_extra`). ``ax, ay, az`` (N,) receive
+    """Force loop, each pair once for the pairs within each particle's block
+    (:func:`_in_block`); then the pairs across it, which have a large
+    particle (``large``: h > ``hcut``), each side gathering its own
+    (:func:`_force_extra`): first the large particles, which flag their
+    small partners, then those. ``ax, ay, az`` (N,) receive
     the pair accelerations' components (three contiguous arrays, so that
     LLVM vectorises the stores); with ``copy`` they are work space copied
     into ``acc`` (N, 3) at the end, else they are the columns of ``acc``."""
@@ -487,8 +523,14 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
                 for a in range(nc[0]):
                     _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az)
     if not UNIFORM_H and large.shape[0] > 0:
-        for i in prange(n):
-            _force_extra(np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+        mark = B[6]
+        for k in prange(large.shape[0]):
+            _force_extra(large[k], True, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+        flagged = np.nonzero(mark)[0]
+        for k in prange(flagged.shape[0]):
+            j = flagged[k]
+            _force_extra(j, False, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+            mark[j] = False  # (consumed: clear for the next evaluation)
     for i in prange(n):
         if copy:
             acc[i, 0] = ax[i]
@@ -504,6 +546,7 @@ TEMPLATES = {
     "density_gather": "parallel_sum",
     "density_subset": "parallel_sum",
     "_force_sum": "inline",
+    "_in_block": "inline",
     "_force_gather_one": "serial_sum",
     "force_gather": "parallel_sum",
     "_density_self": "serial_sum",
