@@ -349,13 +349,65 @@ def _cell_spans(a, b, c, nc, start):
     )
 
 
+def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf):
+    """Per-particle h: the candidates j of ``spans`` with r_ij < cutoff
+    max(h_i, h_j), into ``buf`` (grown when too short); returns (count, buf).
+
+    Branch-free: every candidate is written and the count advances by the
+    test's outcome. About one candidate in five is a partner, at random, so
+    a branch per candidate mispredicted often; the pair terms then run over
+    partners only."""
+    total = 0
+    for j0, j1 in spans:
+        total += max(np.int64(j1) - np.int64(j0), 0)
+    if total > buf.shape[0]:
+        buf = np.empty(2 * total, dtype=np.int64)
+    count = 0
+    for j0, j1 in spans:
+        for j in range(np.uint64(j0), np.uint64(j1)):
+            dx = xi - x[j]
+            dy = yi - y[j] if DIM >= 2 else 0.0
+            dz = zi - z[j] if DIM == 3 else 0.0
+            r2 = dx * dx + dy * dy + dz * dz
+            buf[count] = j
+            count += 1 if r2 < max(rci2, (cutoff * h[j]) ** 2) else 0
+    return count, buf
+
+
+def _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D):
+    """The density terms of pair (i, j), both sides (:func:`_density_row`)."""
+    dx = xi - x[j]
+    dy = yi - y[j] if DIM >= 2 else 0.0
+    dz = zi - z[j] if DIM == 3 else 0.0
+    r2 = dx * dx + dy * dy + dz * dz
+    r = math.sqrt(r2)
+    qi = r * inv_hi
+    fi = K.f(qi, DIM)
+    dfi = K.df(qi, DIM)
+    if not COMPACT:
+        fi = fi if r2 < rci2 else 0.0
+        dfi = dfi if r2 < rci2 else 0.0
+    if UNIFORM_H:
+        return S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fi, dfi, D)
+    rcj2 = (cutoff * h[j]) ** 2
+    qj = r * inv_h[j]
+    fj = K.f(qj, DIM)
+    dfj = K.df(qj, DIM)
+    if not COMPACT:
+        fj = fj if r2 < rcj2 else 0.0
+        dfj = dfj if r2 < rcj2 else 0.0
+    return S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
+
+
 def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
     """Each pair once for the particles of row (a, b): the scheme's density
     terms of both particles (W(r, h_i) for i, W(r, h_j) for j), each side's
     kernel cut at ``cutoff`` times its own h (a compact kernel vanishes
     there by itself; a cut Gaussian's shapes are set to 0 past it, without a
-    branch)."""
+    branch). One h for all: every candidate is summed (the loop
+    vectorises); per-particle h: the partners of :func:`_partners`."""
     row = (a * nc[1] + b) * nc[2]
+    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.int64)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
         for i in range(start[row + c], start[row + c + 1]):
@@ -367,33 +419,16 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
             rci2 = (cutoff * h[i]) ** 2
             ci = S.density_start(i, D)
             s = S.density_zero()
-            for j0, j1 in ((i + 1, end), s1, s2, s3, s4):
-                for j in range(np.uint64(j0), np.uint64(j1)):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if not UNIFORM_H:
-                        rcj2 = (cutoff * h[j]) ** 2
-                        if r2 >= rci2 and r2 >= rcj2:
-                            continue  # beyond both radii
-                    r = math.sqrt(r2)
-                    qi = r * inv_hi
-                    fi = K.f(qi, DIM)
-                    dfi = K.df(qi, DIM)
-                    if not COMPACT:
-                        fi = fi if r2 < rci2 else 0.0
-                        dfi = dfi if r2 < rci2 else 0.0
-                    if UNIFORM_H:
-                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fi, dfi, D)
-                    else:
-                        qj = r * inv_h[j]
-                        fj = K.f(qj, DIM)
-                        dfj = K.df(qj, DIM)
-                        if not COMPACT:
-                            fj = fj if r2 < rcj2 else 0.0
-                            dfj = dfj if r2 < rcj2 else 0.0
-                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
+            spans = ((i + 1, end), s1, s2, s3, s4)
+            if UNIFORM_H:
+                for j0, j1 in spans:
+                    for j in range(np.uint64(j0), np.uint64(j1)):
+                        s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
+            else:
+                count, buf = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
+                for k in range(count):
+                    j = np.uint64(buf[k])
+                    s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
             S.density_add(i, s, D)
 
 
@@ -434,6 +469,42 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D):
         S.density_finish(i, h[i], D)
 
 
+def _force_pair(
+    s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff, x, y, z, m, h, inv_h, F, ax, ay, az
+):
+    """The force terms of pair (i, j), both sides (:func:`_force_row`):
+    j's added to it, i's returned with i's pair acceleration (sx, sy, sz)."""
+    sig = K.sigma(DIM)
+    dx = xi - x[j]
+    dy = yi - y[j] if DIM >= 2 else 0.0
+    dz = zi - z[j] if DIM == 3 else 0.0
+    r2 = dx * dx + dy * dy + dz * dz
+    r = math.sqrt(r2)
+    inv_r = 1.0 / max(r, 1e-300)
+    fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
+    if not COMPACT:
+        fi = fi if r2 < rci2 else 0.0
+    if UNIFORM_H:
+        fj = fi
+    else:
+        inv_hj = inv_h[j]
+        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
+        if not COMPACT:
+            fj = fj if r2 < (cutoff * h[j]) ** 2 else 0.0
+    g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+    gi = m[j] * g
+    gj = mi * g
+    sx -= gi * dx
+    ax[j] += gj * dx
+    if DIM >= 2:
+        sy -= gi * dy
+        ay[j] += gj * dy
+    if DIM == 3:
+        sz -= gi * dz
+        az[j] += gj * dz
+    return s, sx, sy, sz
+
+
 def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az):
     """Each pair once for the pairs of row (a, b) (the blocks of
     :func:`_cell_spans`): the scheme's force terms, the pair acceleration added to i and,
@@ -442,6 +513,7 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     and f'(0) = 0; the max() only avoids 0 / 0."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
+    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.int64)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
         for i in range(start[row + c], start[row + c + 1]):
@@ -457,39 +529,21 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
             sx = 0.0
             sy = 0.0
             sz = 0.0
-            for j0, j1 in ((i + 1, end), s1, s2, s3, s4):
-                for j in range(np.uint64(j0), np.uint64(j1)):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if not UNIFORM_H:
-                        rcj2 = (cutoff * h[j]) ** 2
-                        if r2 >= rci2 and r2 >= rcj2:
-                            continue  # beyond both radii
-                    r = math.sqrt(r2)
-                    inv_r = 1.0 / max(r, 1e-300)
-                    fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
-                    if not COMPACT:
-                        fi = fi if r2 < rci2 else 0.0
-                    if UNIFORM_H:
-                        fj = fi
-                    else:
-                        inv_hj = inv_h[j]
-                        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
-                        if not COMPACT:
-                            fj = fj if r2 < rcj2 else 0.0
-                    g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
-                    gi = m[j] * g
-                    gj = mi * g
-                    sx -= gi * dx
-                    ax[j] += gj * dx
-                    if DIM >= 2:
-                        sy -= gi * dy
-                        ay[j] += gj * dy
-                    if DIM == 3:
-                        sz -= gi * dz
-                        az[j] += gj * dz
+            spans = ((i + 1, end), s1, s2, s3, s4)
+            if UNIFORM_H:
+                for j0, j1 in spans:
+                    for j in range(np.uint64(j0), np.uint64(j1)):
+                        s, sx, sy, sz = _force_pair(
+                            s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
+                            x, y, z, m, h, inv_h, F, ax, ay, az,
+                        )  # fmt: skip
+            else:
+                count, buf = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
+                for k in range(count):
+                    s, sx, sy, sz = _force_pair(
+                        s, sx, sy, sz, ci, i, np.uint64(buf[k]), xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
+                        x, y, z, m, h, inv_h, F, ax, ay, az,
+                    )  # fmt: skip
             ax[i] += sx
             ay[i] += sy
             az[i] += sz
@@ -524,6 +578,8 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
                     _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az)
     if not UNIFORM_H and large.shape[0] > 0:
         mark = B[6]
+        # (two large particles may flag the same j from different threads:
+        # both write True, so the flags do not depend on the order)
         for k in prange(large.shape[0]):
             _force_extra(large[k], True, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
         flagged = np.nonzero(mark)[0]
@@ -552,8 +608,11 @@ TEMPLATES = {
     "_density_self": "serial_sum",
     "_row_span": "inline",
     "_cell_spans": "inline",
+    "_partners": "inline",
+    "_density_pair": "inline",
     "_density_row": "serial_sum",
     "density_pairs": "parallel_sum",
+    "_force_pair": "inline",
     "_force_row": "serial_sum",
     "_force_extra": "serial_sum",
     "force_pairs": "parallel_sum",
