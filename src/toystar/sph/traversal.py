@@ -349,20 +349,25 @@ def _cell_spans(a, b, c, nc, start):
     )
 
 
+def _span_room(first, end, s1, s2, s3, s4):
+    """How many candidates the spans of a cell hold at most (the own row's
+    from the cell's ``first`` particle on): the room :func:`_partners` needs."""
+    total = end - first
+    for j0, j1 in (s1, s2, s3, s4):
+        total += max(j1 - j0, 0)
+    return total
+
+
 def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf):
     """Per-particle h: the candidates j of ``spans`` with r_ij < cutoff
-    max(h_i, h_j), into ``buf`` (grown when too short); returns (count, buf).
+    max(h_i, h_j), into ``buf`` (room for all, :func:`_span_room`); returns
+    their number.
 
     Branch-free: every candidate is written and the count advances by the
     test's outcome. About one candidate in five is a partner, at random, so
     a branch per candidate mispredicted often; the pair terms then run over
     partners only."""
-    total = 0
-    for j0, j1 in spans:
-        total += max(np.int64(j1) - np.int64(j0), 0)
-    if total > buf.shape[0]:
-        buf = np.empty(2 * total, dtype=np.int64)
-    count = 0
+    count = np.uint64(0)
     for j0, j1 in spans:
         for j in range(np.uint64(j0), np.uint64(j1)):
             dx = xi - x[j]
@@ -370,8 +375,8 @@ def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf):
             dz = zi - z[j] if DIM == 3 else 0.0
             r2 = dx * dx + dy * dy + dz * dz
             buf[count] = j
-            count += 1 if r2 < max(rci2, (cutoff * h[j]) ** 2) else 0
-    return count, buf
+            count += np.uint64(1) if r2 < max(rci2, (cutoff * h[j]) ** 2) else np.uint64(0)
+    return count
 
 
 def _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D):
@@ -407,9 +412,13 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
     branch). One h for all: every candidate is summed (the loop
     vectorises); per-particle h: the partners of :func:`_partners`."""
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.int64)
+    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint64)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+        if not UNIFORM_H:
+            room = _span_room(start[row + c], end, s1, s2, s3, s4)
+            if room > buf.shape[0]:
+                buf = np.empty(2 * room, dtype=np.uint64)
         for i in range(start[row + c], start[row + c + 1]):
             xi = x[i]
             yi = y[i]
@@ -425,9 +434,9 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
                     for j in range(np.uint64(j0), np.uint64(j1)):
                         s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
             else:
-                count, buf = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
+                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
                 for k in range(count):
-                    j = np.uint64(buf[k])
+                    j = buf[k]
                     s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
             S.density_add(i, s, D)
 
@@ -513,9 +522,13 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     and f'(0) = 0; the max() only avoids 0 / 0."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.int64)
+    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint64)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+        if not UNIFORM_H:
+            room = _span_room(start[row + c], end, s1, s2, s3, s4)
+            if room > buf.shape[0]:
+                buf = np.empty(2 * room, dtype=np.uint64)
         for i in range(start[row + c], start[row + c + 1]):
             xi = x[i]
             yi = y[i]
@@ -538,10 +551,10 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                             x, y, z, m, h, inv_h, F, ax, ay, az,
                         )  # fmt: skip
             else:
-                count, buf = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
+                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
                 for k in range(count):
                     s, sx, sy, sz = _force_pair(
-                        s, sx, sy, sz, ci, i, np.uint64(buf[k]), xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
+                        s, sx, sy, sz, ci, i, buf[k], xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
                         x, y, z, m, h, inv_h, F, ax, ay, az,
                     )  # fmt: skip
             ax[i] += sx
@@ -608,6 +621,7 @@ TEMPLATES = {
     "_density_self": "serial_sum",
     "_row_span": "inline",
     "_cell_spans": "inline",
+    "_span_room": "inline",
     "_partners": "inline",
     "_density_pair": "inline",
     "_density_row": "serial_sum",
