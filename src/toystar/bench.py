@@ -4,8 +4,9 @@ A step is the whole leapfrog step: cell sort, density, pressure, pressure
 force, damping and gravity, kicks and drift. Each case is a uniform random
 disc (``disc2d``) or ball (``ball3d``) of radius 0.75 and mass 2 with
 h = 1.2 mean spacings, P = 0.1 rho^2, damping 1 and equilibrium gravity;
-``disc2d-full`` adds adaptive h (eta = 1.2), Monaghan viscosity, the
-energy equation and Courant steps (the standard scheme).
+``disc2d-full`` adds adaptive h (eta = 1.2), Monaghan viscosity with the
+Cullen-Dehnen switch, the energy equation and Courant steps (the standard
+scheme; issue 7's definition).
 Timings are the median of ``repeats`` steps after one warm-up step; the
 first force evaluation (JIT compilation or cache load) is reported
 separately. The standard table runs each case in a fresh process so that
@@ -25,10 +26,12 @@ import time
 
 CASES = {"disc2d": 2, "ball3d": 3, "rod1d": 1, "disc2d-full": 2}
 #: what a "-full" case adds to its base case: the physics of the standard
-#: scheme (adaptive h, Monaghan viscosity, the energy equation, Courant steps)
+#: scheme (adaptive h, Monaghan viscosity with the Cullen-Dehnen switch, the
+#: energy equation, Courant steps)
 FULL = {
     "smoothing_length": "adaptive",
     "viscosity": "monaghan",
+    "viscosity_switch": "cullen_dehnen",
     "eos": "adiabatic",
     "dt": "courant",
     "t_end": 1e9,

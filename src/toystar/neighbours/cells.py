@@ -350,10 +350,9 @@ def large_grid(x, y, z, h, large, dim, cutoff):
 
     Returns ``(bidx, bstart, blo, bnc, bcs, bpos)``: ``bidx`` the indices in
     that grid's cell order, the next four as :func:`sort_by_cell` returns
-    them, and ``bpos`` (4, M) their x, y, z and h in that order: every
-    particle scans this grid for its large partners, and contiguous copies
-    keep those candidate tests in cache (reading x[bidx[k]] missed it at
-    nearly every candidate: disc2d-full at N = 1e6 spent 0.1 s a step there).
+    them, and ``bpos`` (4, M) their x, y, z and h in that order, so that a
+    scan of this grid tests its candidates on contiguous data (no faster at
+    disc2d-full, N = 1e6, where the scan is a small part of the step).
     An empty grid when there are none.
     """
     if len(large) == 0:
