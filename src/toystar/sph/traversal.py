@@ -85,46 +85,27 @@ def _reach(hi, cutoff, cs, reach, hcut):
 def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
     """Density loop, gather form: for every i the scheme's density sums over
     the j with r_ij < cutoff h_i (the kernel's support when ``COMPACT``)."""
-    none = np.empty(0, dtype=np.uint64)
     for i in prange(x.shape[0]):
         _density_gather_one(
-            np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D, none
+            np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
         )
-
-
-#: particles of :func:`density_subset` a thread takes at a time, and the
-#: room of each chunk's partner buffer (:func:`_density_gather_one`)
-_CHUNK = 256
-_ROOM = 4096
 
 
 def density_subset(idx, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
     """:func:`density_gather` for the particles ``idx`` only (the others'
     fields are left as they are): the later sweeps of an adaptive h, and the
-    large particles of :func:`density_pairs`. In chunks of :data:`_CHUNK`,
-    each with one partner buffer."""
-    for t in prange((idx.shape[0] + _CHUNK - 1) // _CHUNK):
-        _density_subset_chunk(t, idx, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D)
-
-
-def _density_subset_chunk(t, idx, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
-    """Chunk t of :func:`density_subset`."""
-    buf = np.empty(0 if UNIFORM_H else _ROOM, dtype=np.uint64)
-    for k in range(t * _CHUNK, min(idx.shape[0], (t + 1) * _CHUNK)):
+    large particles of :func:`density_pairs`."""
+    for k in prange(idx.shape[0]):
         i = idx[k]
         _density_gather_one(
-            i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D, buf
+            i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
         )
 
 
-def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D, buf):
+def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
     """Particle i of :func:`density_gather` (a compiled function of its own:
     the parallel loop then holds no tuples, which numba's parfor analysis
-    mishandles, and compiles faster). With a per-particle h and room in
-    ``buf`` for the stencil's candidates, the partners (r < cutoff h_i) are
-    first compacted without a branch, as in :func:`_partners` (a large
-    particle's wide stencil holds ten candidates a partner); else every
-    candidate is summed (compact kernels) or tested."""
+    mishandles, and compiles faster)."""
     xi = x[i]
     yi = y[i]
     zi = z[i]
@@ -135,48 +116,21 @@ def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reac
     a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach, DIM)
     ci = S.density_start(i, D)
     s = S.density_zero()
-    room = 0
-    if not UNIFORM_H:
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                row = (a * nc[1] + b) * nc[2]
-                room += start[row + c1] - start[row + c0]
-    if not UNIFORM_H and room <= buf.shape[0]:
-        count = np.uint64(0)
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                row = (a * nc[1] + b) * nc[2]
-                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    buf[count] = j
-                    count += np.uint64(1) if dx * dx + dy * dy + dz * dz < rc2 else np.uint64(0)
-        for k in range(count):
-            s = _density_gather_pair(s, ci, buf[k], xi, yi, zi, inv_hi, x, y, z, m, D)
-    else:
-        for a in range(a0, a1):
-            for b in range(b0, b1):
-                row = (a * nc[1] + b) * nc[2]
-                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                    dx = xi - x[j]
-                    dy = yi - y[j] if DIM >= 2 else 0.0
-                    dz = zi - z[j] if DIM == 3 else 0.0
-                    if COMPACT or dx * dx + dy * dy + dz * dz < rc2:
-                        s = _density_gather_pair(s, ci, j, xi, yi, zi, inv_hi, x, y, z, m, D)
+    for a in range(a0, a1):
+        for b in range(b0, b1):
+            row = (a * nc[1] + b) * nc[2]
+            for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                dx = xi - x[j]
+                dy = yi - y[j] if DIM >= 2 else 0.0
+                dz = zi - z[j] if DIM == 3 else 0.0
+                r2 = dx * dx + dy * dy + dz * dz
+                if COMPACT or r2 < rc2:
+                    r = math.sqrt(r2)
+                    q = r * inv_hi
+                    s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
     S.density_clear(i, D)
     S.density_add(i, s, D)
     S.density_finish(i, hi, D)
-
-
-def _density_gather_pair(s, ci, j, xi, yi, zi, inv_hi, x, y, z, m, D):
-    """j's density terms for i (:func:`_density_gather_one`)."""
-    dx = xi - x[j]
-    dy = yi - y[j] if DIM >= 2 else 0.0
-    dz = zi - z[j] if DIM == 3 else 0.0
-    r = math.sqrt(dx * dx + dy * dy + dz * dz)
-    q = r * inv_hi
-    return S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
 
 
 def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc):
@@ -657,10 +611,8 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
 #: template name -> how build compiles its copies
 TEMPLATES = {
     "_reach": "inline",
-    "_density_gather_pair": "inline",
     "_density_gather_one": "serial_sum",
     "density_gather": "parallel_sum",
-    "_density_subset_chunk": "serial_sum",
     "density_subset": "parallel_sum",
     "_force_sum": "inline",
     "_in_block": "inline",
