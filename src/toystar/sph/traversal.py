@@ -288,14 +288,16 @@ def _in_block(ca, cb, cc, xj, yj, zj, lo, nc, cs):
     return abs(ja - ca) <= 1 and abs(jb - cb) <= 1 and abs(jc - cc) <= SUBDIVISION[DIM]
 
 
-def _force_extra(i, own, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az):
+def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az):
     """The pairs of particle i that the pair-once force loop leaves out,
     those across its block with a large particle (:func:`_force_sum` with
-    ``apart``), added to its sums; with ``own`` (i large) those with small
-    partners too, which are flagged in ``B``'s ``mark``."""
+    ``apart``), added to its sums; a large i's with small partners too,
+    which are flagged in ``B``'s ``mark``. (Whether i is large is decided
+    here, not passed as a constant: numba would compile one copy for each
+    constant.)"""
     ci = S.force_start(i, F)
     s, sx, sy, sz = _force_sum(
-        i, own, True, ci, S.force_zero(), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, 1, hcut, B, F
+        i, h[i] > hcut, True, ci, S.force_zero(), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, 1, hcut, B, F
     )
     ax[i] += sx
     if DIM >= 2:
@@ -594,11 +596,13 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
         # (two large particles may flag the same j from different threads:
         # both write True, so the flags do not depend on the order)
         for k in prange(large.shape[0]):
-            _force_extra(large[k], True, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+            _force_extra(large[k], x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+        # few (0.2% of the particles in disc2d-full at 1e6): a serial loop,
+        # which saves compiling another parallel one
         flagged = np.nonzero(mark)[0]
-        for k in prange(flagged.shape[0]):
+        for k in range(flagged.shape[0]):
             j = flagged[k]
-            _force_extra(j, False, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
+            _force_extra(j, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F, ax, ay, az)
             mark[j] = False  # (consumed: clear for the next evaluation)
     for i in prange(n):
         if copy:
