@@ -222,7 +222,10 @@ def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
 def test_ctrl_c_stops_a_sweep_cleanly(tmp_path):
     """SIGINT to toystar sweep: exit 130 with a message, no worker left
     running, and the same command afterwards finishes the sweep."""
-    path = write(tmp_path, steps=1000)
+    # runs long enough that the sweep is still going when the signal lands
+    # (with 1000 steps the four runs of 600 particles could all finish
+    # within the poll's interval once the adaptive-h step got faster)
+    path = write(tmp_path, steps=5000)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(out), "--workers", "2", "-q"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -233,7 +236,7 @@ def test_ctrl_c_stops_a_sweep_cleanly(tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 130, stdout + stderr
     assert "rerunning the sweep continues" in stdout + stderr
     time.sleep(1.0)
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
