@@ -222,13 +222,19 @@ def test_sigkill_a_worker_mid_sweep_on_a_real_scheduler(local_sweep, tmp_path):
 def test_ctrl_c_stops_a_sweep_cleanly(tmp_path):
     """SIGINT to toystar sweep: exit 130 with a message, no worker left
     running, and the same command afterwards finishes the sweep."""
-    # runs long enough that the sweep is still going when the signal lands
-    # (with 1000 steps the four runs of 600 particles could all finish
-    # within the poll's interval once the adaptive-h step got faster)
-    path = write(tmp_path, steps=5000)
+    path = write(tmp_path, steps=1000)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "toystar.cli", "sweep", str(path), "--out", str(out), "--workers", "2", "-q"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT back to its default in the child: a test run started in the
+    # background by a shell inherits SIGINT ignored, and Python then leaves
+    # it ignored (the sweep ran to the end and exited 0)
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not any(
         len(snapshot_paths(r)) > 2 for r in (out / "runs").glob("*") if (out / "runs").exists()
