@@ -14,7 +14,7 @@ import time as _time
 
 import numpy as np
 
-from . import eos
+from . import eos, warm
 from ._numba import pjit, prange, set_threads
 from .forces import add_external, add_external_kick, external_potential
 from .initial_conditions import file_particles, make_bodies
@@ -127,6 +127,8 @@ class Simulation:
         t_setup = _time.perf_counter()
         options = (("CONDUCTIVITY", bool(cfg.conductivity)),) if self.scheme_name == "standard" else ()
         self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h, options)
+        # a cold cache: a helper process compiles the force side meanwhile
+        warm.start(self)
         self._work = self.scheme.work_arrays(self.p.n)
         self.evolves_u = cfg.eos == "adiabatic"
         self.scheme_description = (

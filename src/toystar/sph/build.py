@@ -33,6 +33,7 @@ import llvmlite.binding as llvm
 import numba
 import numpy as np
 
+from .. import warm
 from .._numba import SUM_FLAGS
 from ..kernels import get_kernel
 from ..neighbours.cells import large_cut, large_grid
@@ -61,15 +62,70 @@ interaction = _mark("inline")
 particle_loop = _mark("parallel")
 
 
+def _jit(copy, flavour):
+    # error_model "numpy": a division by zero gives inf or nan, as numpy's
+    # would, without a check and an exception path per division; a blow-up
+    # is then reported by the driver's scan of the state after the step
+    return numba.njit(cache=True, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
+
+
 def _compile(fn, flavour, globs, tag):
     copy = types.FunctionType(fn.__code__, globs, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = f"{fn.__name__}__{tag}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    # error_model "numpy": a division by zero gives inf or nan, as numpy's
-    # would, without a check and an exception path per division; a blow-up
-    # is then reported by the driver's scan of the state after the step
-    return numba.njit(cache=True, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
+    return _jit(copy, flavour)
+
+
+class CacheLoaded:
+    """A traversal called from Python that runs the machine code of numba's
+    on-disk cache, also on a cold cache: it is compiled in another process.
+
+    numba's parallel code as just compiled in a process and the same code
+    loaded from its cache in another are not the same machine code (numba
+    links and optimises the parallel regions again), and with the sums'
+    fast-math flags the two may round differently: a 2D force loop at
+    1e-14. A run on a cold cache and its restart, or one run at 1 and 2
+    threads in two processes, would then differ in the last bits, and
+    loading the fresh cache entry in the compiling process itself does not
+    help (numba resolves its symbols to the code already there). So for
+    argument types not in the cache, :func:`toystar.warm.compile_elsewhere`
+    compiles them in a child process, and this process loads them. Where
+    that cannot work (no writable cache, no child process) it compiles
+    here, as numba would. Attributes (``stats``, ``py_func``, ...) are
+    the dispatcher's."""
+
+    def __init__(self, dispatcher, key, name, tag):
+        self._dispatcher = dispatcher
+        self._key = key  # build()'s arguments
+        self._name = name
+        self._tag = tag
+        self._jit = hasattr(dispatcher, "compile")  # (not with NUMBA_DISABLE_JIT)
+
+    def __call__(self, *args):
+        d = self._dispatcher
+        if self._jit:
+            sig = tuple(d.typeof_pyval(a) for a in args)
+            if sig not in d.overloads:
+                if self._name in warm.HELPER_LOOPS:
+                    warm.wait(self._tag)  # (the cold-start helper compiles it: let it finish)
+                if not warm.IN_CHILD and not _cached(d, sig):
+                    warm.compile_elsewhere(self._key, self._name, sig)
+                d.compile(sig)  # (loads it from the cache, if the child could compile it)
+        return d(*args)
+
+    def __getattr__(self, name):
+        return getattr(self._dispatcher, name)
+
+
+def _cached(dispatcher, sig):
+    """Whether numba's cache holds ``dispatcher`` for argument types ``sig``
+    (unknown numba internals: no)."""
+    try:
+        cache = dispatcher._cache
+        return cache._index_key(sig, dispatcher.targetctx.codegen()) in cache._cache_file._load_index()
+    except (AttributeError, TypeError, OSError):
+        return False
 
 
 @functools.cache
@@ -144,17 +200,9 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
     for name, flavour in traversal.TEMPLATES.items():
         compiled[name] = _compile(getattr(traversal, name), flavour, trav_globals, tag)
         trav_globals[name] = compiled[name]
-    return Loops(
-        tag,
-        ns,
-        int(dim),
-        bool(uniform_h),
-        compiled["density_gather"],
-        compiled["density_subset"],
-        compiled["force_gather"],
-        compiled["density_pairs"],
-        compiled["force_pairs"],
-    )
+    key = (scheme_name, kernel_name, int(dim), bool(uniform_h), tuple(options))
+    top = ("density_gather", "density_subset", "force_gather", "density_pairs", "force_pairs")
+    return Loops(tag, ns, int(dim), bool(uniform_h), *(CacheLoaded(compiled[k], key, k, tag) for k in top))
 
 
 #: LLVM's loop-vectoriser interleave count for the traversals of each
