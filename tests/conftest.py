@@ -1,5 +1,3 @@
-import os
-
 import numpy as np
 import pytest
 
@@ -16,11 +14,3 @@ def make_config(**overrides):
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
-
-
-@pytest.fixture(autouse=True, scope="session")
-def _no_warm_helpers():
-    """No cold-start helper processes (toystar.warm) in the tests, so that
-    each test compiles only in its own process; test_warm switches it on."""
-    os.environ["TOYSTAR_WARM"] = "0"
-    yield

@@ -1,4 +1,4 @@
-"""Cold starts (toystar.warm, toystar.sph.build.CacheLoaded): the loops a
+"""Cold starts (toystar.warm, toystar.sph.build.cache_loaded): the loops a
 cold run needs are compiled in other processes and loaded from numba's
 cache, so a cold run computes what a warm one does, to the last bit."""
 

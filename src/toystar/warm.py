@@ -38,6 +38,7 @@ import pickle
 import subprocess
 import sys
 import tempfile
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -109,7 +110,7 @@ def start(sim):
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
-            env=dict(os.environ, TOYSTAR_WARM="0", TOYSTAR_CHILD="1"),
+            env=_child_env(),
         )
     except OSError:
         os.unlink(path)
@@ -135,39 +136,104 @@ def wait(name):
             os.unlink(path)
 
 
+#: seconds a compile server (:func:`compile_elsewhere`) waits for the next job before it exits
+SERVER_IDLE_SECONDS = 60.0
+
+_server = None  # the compile server of this process (subprocess.Popen), once started
+
+
+def _child_env():
+    """The environment of a child: no helpers of its own, and this toystar
+    first on the path (the one this process imported)."""
+    env = dict(os.environ, TOYSTAR_WARM="0", TOYSTAR_CHILD="1")
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    return env
+
+
 def compile_elsewhere(key, name, sig):
     """Compile the traversal ``name`` of ``build(*key)``
-    (:func:`toystar.sph.build.build`) for the argument types ``sig`` in a
-    child process, into numba's cache (:class:`toystar.sph.build.CacheLoaded`
-    says why). Returns whether the child succeeded."""
-    fd, path = tempfile.mkstemp(prefix="toystar-compile-", suffix=".pickle")
+    (:func:`toystar.sph.build.build`) for the argument types ``sig`` in
+    another process, into numba's cache (:func:`toystar.sph.build.cache_loaded`
+    says why). Returns whether that succeeded.
+
+    The process is a compile server (``python -m toystar.warm --serve``),
+    started at the first job and kept for the next ones (a run on a cold
+    cache has several loops to compile, the test suite dozens), so that
+    numba's imports are paid once; it exits when this process does, or
+    after :data:`SERVER_IDLE_SECONDS` without a job (a later job starts
+    another)."""
+    global _server
     try:
-        with os.fdopen(fd, "wb") as f:
-            pickle.dump({"key": key, "name": name, "sig": sig}, f)
-        run = subprocess.run(
-            [sys.executable, "-m", "toystar.warm", "--compile", path],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            env=dict(os.environ, TOYSTAR_WARM="0", TOYSTAR_CHILD="1"),
-        )
-        return run.returncode == 0
-    except (OSError, pickle.PicklingError):
+        job = pickle.dumps({"key": key, "name": name, "sig": sig})
+    except (pickle.PicklingError, TypeError, AttributeError):
         return False
-    finally:
+    for _ in range(2):  # (a server that exited idle: start another, once)
+        if _server is None or _server.poll() is not None:
+            try:
+                _server = subprocess.Popen(
+                    [sys.executable, "-m", "toystar.warm", "--serve"],
+                    stdin=subprocess.PIPE,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.DEVNULL,
+                    env=_child_env(),
+                )
+            except OSError:
+                _server = None
+                return False
+        try:
+            _server.stdin.write(len(job).to_bytes(8, "little") + job)
+            _server.stdin.flush()
+            reply = _server.stdout.read(1)
+        except (OSError, ValueError):
+            reply = b""
+        if reply:
+            return reply == b"1"
         with contextlib.suppress(OSError):
-            os.unlink(path)
+            _server.kill()
+            _server.wait()
+        _server = None
+    return False
 
 
-def _compile_child(path):
+def _serve():
+    """The compile server: jobs (8-byte length, pickle) on stdin, one byte
+    back on stdout per job (1: compiled into the cache, 0: failed)."""
+    import select
+
     from .sph.build import _codegen, build
 
-    with open(path, "rb") as f:
-        job = pickle.load(f)
-    key = job["key"]
-    dispatcher = getattr(build(*key), job["name"])._dispatcher
-    with _codegen(key[2]):
-        dispatcher.compile(job["sig"])
+    reply = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # (anything printed goes to stderr, not into the replies)
+    inp = sys.stdin.buffer.raw  # (unbuffered: select sees every byte not read yet)
+
+    def read(n):
+        data = b""
+        while len(data) < n:
+            more = inp.read(n - len(data))
+            if not more:
+                break
+            data += more
+        return data
+
+    while True:
+        with contextlib.suppress(OSError, ValueError):
+            if not select.select([inp], [], [], SERVER_IDLE_SECONDS)[0]:
+                return  # idle
+        head = read(8)
+        if len(head) < 8:
+            return  # the run has ended
+        try:
+            job = pickle.loads(read(int.from_bytes(head, "little")))
+            key = job["key"]
+            dispatcher = getattr(build(*key), job["name"])
+            with _codegen(key[2]):
+                dispatcher.compile(job["sig"])
+            ok = b"1"
+        except Exception:
+            ok = b"0"
+        reply.write(ok)
+        reply.flush()
 
 
 # ---- the helper process ------------------------------------------------------
@@ -230,8 +296,8 @@ def _helper(path):
 
 
 if __name__ == "__main__":
-    if sys.argv[1] == "--compile":
-        _compile_child(sys.argv[2])
+    if sys.argv[1] == "--serve":
+        _serve()
     else:
         with contextlib.suppress(Exception):  # (the stand-ins' state may blow up: only the code counts)
             _helper(sys.argv[1])

@@ -77,9 +77,10 @@ def _compile(fn, flavour, globs, tag):
     return _jit(copy, flavour)
 
 
-class CacheLoaded:
-    """A traversal called from Python that runs the machine code of numba's
-    on-disk cache, also on a cold cache: it is compiled in another process.
+def cache_loaded(dispatcher, key, name, tag):
+    """Make ``dispatcher`` (a traversal called from Python) run the machine
+    code of numba's on-disk cache, also on a cold cache: argument types not
+    in the cache are compiled in another process. Returns the dispatcher.
 
     numba's parallel code as just compiled in a process and the same code
     loaded from its cache in another are not the same machine code (numba
@@ -88,34 +89,31 @@ class CacheLoaded:
     1e-14. A run on a cold cache and its restart, or one run at 1 and 2
     threads in two processes, would then differ in the last bits, and
     loading the fresh cache entry in the compiling process itself does not
-    help (numba resolves its symbols to the code already there). So for
-    argument types not in the cache, :func:`toystar.warm.compile_elsewhere`
-    compiles them in a child process, and this process loads them. Where
-    that cannot work (no writable cache, no child process) it compiles
-    here, as numba would. Attributes (``stats``, ``py_func``, ...) are
-    the dispatcher's."""
+    help (numba resolves its symbols to the code already there). So the
+    dispatcher's hook for calls that match no compiled version
+    (``_compile_for_args``, which numba's C dispatcher looks up on the
+    instance) first has :func:`toystar.warm.compile_elsewhere` compile them
+    in a child process, then lets numba load them; calls that match cost
+    nothing extra. Where that cannot work (no writable cache, no child
+    process) numba compiles them here, as it would.
 
-    def __init__(self, dispatcher, key, name, tag):
-        self._dispatcher = dispatcher
-        self._key = key  # build()'s arguments
-        self._name = name
-        self._tag = tag
-        self._jit = hasattr(dispatcher, "compile")  # (not with NUMBA_DISABLE_JIT)
+    ``key``: :func:`build`'s arguments; ``name``: the traversal's template;
+    ``tag``: the :class:`Loops` name."""
+    if not hasattr(dispatcher, "_compile_for_args"):  # (NUMBA_DISABLE_JIT)
+        return dispatcher
+    compile_here = dispatcher._compile_for_args
 
-    def __call__(self, *args):
-        d = self._dispatcher
-        if self._jit:
-            sig = tuple(d.typeof_pyval(a) for a in args)
-            if sig not in d.overloads:
-                if self._name in warm.HELPER_LOOPS:
-                    warm.wait(self._tag)  # (the cold-start helper compiles it: let it finish)
-                if not warm.IN_CHILD and not _cached(d, sig):
-                    warm.compile_elsewhere(self._key, self._name, sig)
-                d.compile(sig)  # (loads it from the cache, if the child could compile it)
-        return d(*args)
+    def compile_for_args(*args, **kws):
+        if not warm.IN_CHILD and not kws:
+            if name in warm.HELPER_LOOPS:
+                warm.wait(tag)  # (the cold-start helper compiles it: let it finish)
+            sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+            if not _cached(dispatcher, sig):
+                warm.compile_elsewhere(key, name, sig)
+        return compile_here(*args, **kws)  # (loads from the cache, if the child compiled it)
 
-    def __getattr__(self, name):
-        return getattr(self._dispatcher, name)
+    dispatcher._compile_for_args = compile_for_args
+    return dispatcher
 
 
 def _cached(dispatcher, sig):
@@ -202,7 +200,7 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         trav_globals[name] = compiled[name]
     key = (scheme_name, kernel_name, int(dim), bool(uniform_h), tuple(options))
     top = ("density_gather", "density_subset", "force_gather", "density_pairs", "force_pairs")
-    return Loops(tag, ns, int(dim), bool(uniform_h), *(CacheLoaded(compiled[k], key, k, tag) for k in top))
+    return Loops(tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag) for k in top))
 
 
 #: LLVM's loop-vectoriser interleave count for the traversals of each
