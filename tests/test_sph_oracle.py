@@ -19,10 +19,11 @@ def _random_particles(rng, n, dim, varying_h, spread=1.0, h0=0.15):
 
 
 # The report's two kernels over every traversal option; each newer kernel in
-# 2D through the per-particle-h gather loop (the traversal is
-# kernel-independent code, and the kernel functions themselves are checked
-# against their numpy twins in every dimension in test_kernels.py; each
-# extra combination costs a compilation of several seconds).
+# 2D, the quintic and Wendland C2 with a per-particle h, C4 and C6 with one h
+# (the traversal is kernel-independent code, and the kernel functions
+# themselves are checked against their numpy twins in every dimension in
+# test_kernels.py; each extra combination costs a compilation of several
+# seconds, a per-particle-h one about 10 s).
 ORACLE_CASES = [
     (name, dim, mode, varying_h, reach)
     for name in ("cubic", "gaussian")
@@ -30,7 +31,11 @@ ORACLE_CASES = [
     for mode in ("cells", "all_pairs")
     for varying_h in (False, True)
     for reach in (1, 2, 3)
-] + [(name, 2, "cells", True, 1) for name in sorted(KERNELS) if name not in ("cubic", "gaussian")]
+] + [
+    (name, 2, "cells", name in ("quintic", "wendland_c2"), 1)
+    for name in sorted(KERNELS)
+    if name not in ("cubic", "gaussian")
+]
 
 
 @pytest.mark.parametrize("name,dim,mode,varying_h,reach", ORACLE_CASES)

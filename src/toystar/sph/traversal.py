@@ -195,10 +195,11 @@ def _force_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach,
 # radius cutoff h exceeds ``reach`` cells is *large* (h > hcut). Its own sums
 # take a wider stencil (:func:`_reach`), and its pairs with the small
 # particles' sums come from a second grid holding only the large particles,
-# ``B = (bidx, bstart, blo, bnc, bcs, bpos)``: ``bidx`` their indices in that
-# grid's cell order, ``bpos`` their x, y, z and h in that order, cells of
-# side cutoff * (their largest h), searched with reach 1
-# (toystar.neighbours.cells.large_grid). Every pair with a large
+# ``B = (bidx, bstart, blo, bnc, bcs, bpos, mark)``: ``bidx`` their indices
+# in that grid's cell order, ``bpos`` their x, y, z and h in that order, cells
+# of side cutoff * (their largest h), searched with reach 1
+# (toystar.neighbours.cells.large_grid); ``mark`` (N,) the flags of
+# :func:`force_pairs` (toystar.sph.build.Traversal.large_grid). Every pair with a large
 # particle is then summed by each side for itself (a gather), in an order
 # fixed by the grids alone.
 
