@@ -70,7 +70,7 @@ def test_no_helper_when_switched_off_or_cached(monkeypatch):
     sim = Simulation(make_config())  # (this suite's loops: compiled or cached by now)
     monkeypatch.setenv("TOYSTAR_WARM", "1")
     assert not warm.wanted(sim)  # cached
-    monkeypatch.setattr(warm, "_in_cache", lambda dispatcher: False)
+    monkeypatch.setattr(warm, "in_cache", lambda dispatcher, sig=None: False)
     assert warm.wanted(sim) == (warm._cores() >= 2)
     monkeypatch.setenv("TOYSTAR_WARM", "0")
     assert not warm.wanted(sim)

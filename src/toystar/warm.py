@@ -66,14 +66,18 @@ def _cores():
         return os.cpu_count() or 1
 
 
-def _in_cache(dispatcher):
-    """Whether numba's cache holds any compiled copy of ``dispatcher`` (its
-    index file exists). Unknown numba internals count as cached, so that no
-    helper starts."""
+def in_cache(dispatcher, sig=None):
+    """Whether numba's on-disk cache holds ``dispatcher`` compiled for the
+    argument types ``sig``, or for any (``sig`` None: its index file
+    exists). Unknown numba internals count as cached for any (so that no
+    helper starts) and as not cached for ``sig`` (so that it is compiled)."""
     try:
-        return os.path.exists(dispatcher._cache._cache_file._index_path)
-    except AttributeError:
-        return True
+        cache = dispatcher._cache
+        if sig is None:
+            return os.path.exists(cache._cache_file._index_path)
+        return cache._index_key(sig, dispatcher.targetctx.codegen()) in cache._cache_file._load_index()
+    except (AttributeError, TypeError, OSError):
+        return sig is None
 
 
 def wanted(sim):
@@ -85,7 +89,7 @@ def wanted(sim):
         return False
     loops = sim.loops
     force = loops.force_pairs if sim.pair_once else loops.force_gather
-    return loops.name not in _pending and not _in_cache(force)
+    return loops.name not in _pending and not in_cache(force)
 
 
 def start(sim):

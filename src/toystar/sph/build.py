@@ -62,19 +62,15 @@ interaction = _mark("inline")
 particle_loop = _mark("parallel")
 
 
-def _jit(copy, flavour):
-    # error_model "numpy": a division by zero gives inf or nan, as numpy's
-    # would, without a check and an exception path per division; a blow-up
-    # is then reported by the driver's scan of the state after the step
-    return numba.njit(cache=True, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
-
-
 def _compile(fn, flavour, globs, tag):
     copy = types.FunctionType(fn.__code__, globs, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = f"{fn.__name__}__{tag}"
     copy.__module__ = fn.__module__
     copy.__doc__ = fn.__doc__
-    return _jit(copy, flavour)
+    # error_model "numpy": a division by zero gives inf or nan, as numpy's
+    # would, without a check and an exception path per division; a blow-up
+    # is then reported by the driver's scan of the state after the step
+    return numba.njit(cache=True, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
 
 
 def cache_loaded(dispatcher, key, name, tag):
@@ -108,22 +104,12 @@ def cache_loaded(dispatcher, key, name, tag):
             if name in warm.HELPER_LOOPS:
                 warm.wait(tag)  # (the cold-start helper compiles it: let it finish)
             sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-            if not _cached(dispatcher, sig):
+            if not warm.in_cache(dispatcher, sig):
                 warm.compile_elsewhere(key, name, sig)
         return compile_here(*args, **kws)  # (loads from the cache, if the child compiled it)
 
     dispatcher._compile_for_args = compile_for_args
     return dispatcher
-
-
-def _cached(dispatcher, sig):
-    """Whether numba's cache holds ``dispatcher`` for argument types ``sig``
-    (unknown numba internals: no)."""
-    try:
-        cache = dispatcher._cache
-        return cache._index_key(sig, dispatcher.targetctx.codegen()) in cache._cache_file._load_index()
-    except (AttributeError, TypeError, OSError):
-        return False
 
 
 @functools.cache
