@@ -221,9 +221,55 @@ def test_fused_closing_kick_equals_the_separate_passes(rng):
     add_external(a0, pos, v0, 0.3, 0.7)
     np.testing.assert_array_equal(a0, a1)
     np.testing.assert_array_equal(v0, vel)
-    bad, r2max = add_external_kick(acc, pos, vel, 0.3, 0.7, 0.05)
+    bad, r2max = add_external_kick(acc, pos, vel, 0.3, 0.7, 0.05, 3)
     np.testing.assert_array_equal(acc, a1)
     np.testing.assert_array_equal(vel, v1)
     finite = np.isfinite(np.einsum("ij,ij->i", a1, a1))
     assert bad == int(np.sum(~finite)) == 1
     assert r2max == float(np.max(np.einsum("ij,ij->i", pos, pos)[finite])) == float(np.sum(pos[7] ** 2))
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+@pytest.mark.parametrize("scheme", ["report", "standard"])
+def test_passes_over_the_active_components_equal_the_full_passes(dim, scheme):
+    # the drift, the closing kick and the reorder touch components 0 .. dim - 1
+    # only (Particles.dim); the others are zero, so a run whose passes go over
+    # all three (p.dim = 3) computes the same bits, and they stay zero
+    from toystar.config import parse_config
+
+    data = {"dim": dim, "kernel": "cubic", "dt": 0.01, "steps": 12}
+    if scheme == "standard":
+        data = {"dim": dim, "kernel": "cubic", "dt": "courant", "t_end": 0.05, "output_interval": 0.05}
+        data.update(viscosity="monaghan", smoothing_length="adaptive", eos="adiabatic")
+    data["body"] = [{"n_particles": 90, "center": [0.0] * dim, "velocity": [0.2] * dim}]
+    cfg = parse_config(data)
+    lean, full = Simulation(cfg), Simulation(cfg)
+    full.p.dim = 3
+    lean.run()
+    full.run()
+    assert lean.p.dim == dim and (lean.scheme_name == "standard") == (scheme == "standard")
+    for name in ("pos", "vel", "acc", "rho", "h", "ids"):
+        np.testing.assert_array_equal(getattr(lean.p, name), getattr(full.p, name), err_msg=name)
+    for name in ("pos", "vel", "acc"):
+        assert not getattr(lean.p, name)[:, dim:].any()
+    assert lean.step_number > 3 and np.abs(lean.p.vel[:, :dim]).max() > 0.1  # (it moved)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_drift_finds_the_bounds_the_sort_would(dim, rng):
+    # kick_drift returns the new positions' bounds (handed to the sort, which
+    # then skips its own pass): exactly cells._bounds of the result
+    from toystar.integrators import kick_drift
+    from toystar.neighbours.cells import _bounds
+    from toystar.particles import component_array
+
+    n = 5003
+    mask = np.arange(3) < dim
+    pos = component_array(n, rng.normal(size=(n, 3)) * mask)
+    vel, acc = rng.normal(size=(n, 3)) * mask, component_array(n, rng.normal(size=(n, 3)) * mask)
+    want = pos + 0.1 * (vel + 0.05 * acc)
+    got = kick_drift(pos, vel, acc, 0.05, 0.1, dim)
+    np.testing.assert_allclose(pos, want, rtol=1e-14, atol=1e-15)
+    assert got == _bounds(pos, dim)
+    lo, hi = pos.min(0), pos.max(0)
+    assert got == tuple(lo) + tuple(hi)

@@ -13,17 +13,18 @@ import numpy as np
 from ._numba import pjit, prange
 
 
-def add_external(acc, pos, vel, damping, gravity):
+def add_external(acc, pos, vel, damping, gravity, dim=3):
     """Add -eps v - g r (eq. 17) to ``acc`` in place; all arrays (N, 3)
     (:func:`add_external_kick` without the kick)."""
-    add_external_kick(acc, pos, vel, damping, gravity, 0.0)
+    add_external_kick(acc, pos, vel, damping, gravity, 0.0, dim)
 
 
 @pjit
-def add_external_kick(acc, pos, vel, damping, gravity, half):
+def add_external_kick(acc, pos, vel, damping, gravity, half, dim):
     """Add -eps v - g r (eq. 17) to ``acc`` in place, then (``half`` not 0)
     the leapfrog's closing kick v += half a (eq. 14 as corrected), in one
-    pass; all arrays (N, 3).
+    pass; all arrays (N, 3), components 0 .. ``dim`` - 1 (the others are
+    zero in r, v and a, and stay so).
 
     Returns the state check of :meth:`toystar.simulation.Simulation._check`
     on the way: the number of particles with a non-finite |r|^2 or |a|^2,
@@ -36,12 +37,13 @@ def add_external_kick(acc, pos, vel, damping, gravity, half):
         r2 = 0.0
         a2 = 0.0
         for k in range(3):
-            a = acc[i, k] - (damping * vel[i, k] + gravity * pos[i, k])
-            acc[i, k] = a
-            if half != 0.0:
-                vel[i, k] += half * a
-            r2 += pos[i, k] ** 2
-            a2 += a * a
+            if k < dim:  # (unrolled, as range(dim) would not be)
+                a = acc[i, k] - (damping * vel[i, k] + gravity * pos[i, k])
+                acc[i, k] = a
+                if half != 0.0:
+                    vel[i, k] += half * a
+                r2 += pos[i, k] ** 2
+                a2 += a * a
         if not (math.isfinite(r2) and math.isfinite(a2)):
             bad += 1
         else:

@@ -8,17 +8,41 @@ the velocities in the same pass. On entry ``particles.acc`` must hold the
 acceleration at the current time.
 """
 
+import numpy as np
+
 from ._numba import pjit, prange
 
 
 @pjit
-def kick_drift(pos, vel, acc, half, dt):
-    """v += half a, then r += dt v, in one pass (eqs. 12 and 13 as corrected)."""
+def kick_drift(pos, vel, acc, half, dt, dim):
+    """v += half a, then r += dt v, in one pass (eqs. 12 and 13 as corrected),
+    for the components 0 .. ``dim`` - 1 (the others are zero and stay so).
+
+    Returns the new positions' bounds, lo0, lo1, lo2, hi0, hi1, hi2
+    (:func:`toystar.neighbours.cells.sort_by_cell` takes them instead of a
+    pass of its own; min and max do not depend on the order, so they equal
+    that pass's to the bit). Components beyond ``dim`` get (0, 0)."""
+    lo0 = lo1 = lo2 = np.inf
+    hi0 = hi1 = hi2 = -np.inf
     for i in prange(pos.shape[0]):
         for k in range(3):
-            v = vel[i, k] + half * acc[i, k]
-            vel[i, k] = v
-            pos[i, k] += dt * v
+            if k < dim:  # (range(3) unrolls; range(dim) would not: 1.6x slower)
+                v = vel[i, k] + half * acc[i, k]
+                vel[i, k] = v
+                pos[i, k] += dt * v
+        lo0 = min(lo0, pos[i, 0])
+        hi0 = max(hi0, pos[i, 0])
+        if dim >= 2:
+            lo1 = min(lo1, pos[i, 1])
+            hi1 = max(hi1, pos[i, 1])
+        if dim == 3:
+            lo2 = min(lo2, pos[i, 2])
+            hi2 = max(hi2, pos[i, 2])
+    if dim < 2:
+        lo1 = hi1 = 0.0
+    if dim < 3:
+        lo2 = hi2 = 0.0
+    return lo0, lo1, lo2, hi0, hi1, hi2
 
 
 @pjit
@@ -48,7 +72,7 @@ def leapfrog_kdk(p, dt, accelerate):
     makes the closing velocity kick with the external forces' pass.
     """
     half = 0.5 * dt
-    kick_drift(p.pos, p.vel, p.acc, half, dt)
+    p.bounds = kick_drift(p.pos, p.vel, p.acc, half, dt, p.dim)
     for value, rate in p.evolved():
         axpy1(value, half, rate)
     accelerate(p, half, half)

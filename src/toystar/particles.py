@@ -8,13 +8,14 @@ from ._numba import pjit, prange
 
 
 @pjit
-def _gather_first(perm, pos, mass, h, body, pos_o, mass_o, h_o, body_o):
+def _gather_first(perm, dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o):
     """new[i] = old[perm[i]] for positions, masses, h and bodies in one
-    parallel pass (:meth:`Particles.reorder`)."""
+    parallel pass (:meth:`Particles.reorder`); the position components
+    beyond ``dim`` (zero) are set to zero, not read."""
     for i in prange(perm.shape[0]):
         j = perm[i]
         for k in range(3):
-            pos_o[i, k] = pos[j, k]
+            pos_o[i, k] = pos[j, k] if k < dim else 0.0
         mass_o[i] = mass[j]
         h_o[i] = h[j]
         body_o[i] = body[j]
@@ -97,6 +98,15 @@ class Particles:
     divv : (N,) div v of the last force evaluation (viscosity switches).
     vpred, upred : velocities (N, 3) and u (N,) the forces see: the
         leapfrog's prediction to the time of the force evaluation.
+
+    dim : the run's dimension: the passes over the vectors (drift, kicks,
+        bounds, sort, reorder) touch components 0 .. dim - 1 only (3, every
+        component, unless the run sets it; :class:`toystar.simulation.Simulation`
+        does).
+    bounds : the positions' bounds (lo0, lo1, lo2, hi0, hi1, hi2) as the
+        drift that made them found them (:func:`toystar.integrators.kick_drift`),
+        for the next sort (:func:`toystar.neighbours.cells.sort_by_cell`),
+        which consumes them; ``None``: not known.
     """
 
     pos: np.ndarray
@@ -116,6 +126,8 @@ class Particles:
     divv: np.ndarray | None = None
     vpred: np.ndarray | None = None
     upred: np.ndarray | None = None
+    dim: int = 3
+    bounds: tuple | None = field(default=None, repr=False, compare=False)
     _spare: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
@@ -170,7 +182,7 @@ class Particles:
         pos, vel, mass, h, ids, body = (getattr(self, name) for name in self.STATE)
         body_o = _recast(self._spare.get("body"), body)
         pos_o, mass_o, h_o = _recast(self.acc, pos), _recast(self.rho, mass), _recast(self.pressure, h)
-        _gather_first(perm, pos, mass, h, body, pos_o, mass_o, h_o, body_o)
+        _gather_first(perm, self.dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o)
         vel_o, ids_o = _recast(pos, vel), _recast(mass, ids)
         _gather_second(perm, vel, ids, vel_o, ids_o)
         acc, rho, pressure = _recast(vel, self.acc), _recast(h, self.rho), _recast(ids, self.pressure)

@@ -109,6 +109,8 @@ class Simulation:
                 start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
                 self.p.h[:] = np.asarray(start_h)[self.p.body]
         self.p.pos = as_component_array(self.p.pos)  # the loops read the rows of pos.T
+        self.p.dim = self.dim  # (the passes over vectors skip the zero components)
+        self.p.bounds = None
         # h is fixed per particle for the whole run (set by the initial
         # conditions or the snapshot), so what depends on it is computed once
         self.uniform_h = bool(self.p.h.min() == self.p.h.max()) and not cfg.adaptive_h
@@ -257,14 +259,15 @@ class Simulation:
             else:
                 self.scheme.accelerate(t, p, self._work, self.cfg)
         if kick is None:
-            add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity)
+            add_external(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity, p.dim)
         else:
-            self._scanned = add_external_kick(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity, kick)
+            self._scanned = add_external_kick(p.acc, p.pos, p.vel, self.cfg.damping, self.gravity, kick, p.dim)
 
     def _traversal(self, p, cell):
         """Sort the particles into cells of side ``cell`` and return the
         :class:`~toystar.sph.build.Traversal`."""
-        perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, cell, max(4 * p.n, 64))
+        bounds, p.bounds = p.bounds, None  # (the drift's, consumed)
+        perm, start, lo, nc, cs = sort_by_cell(p.pos, self.dim, cell, max(4 * p.n, 64), bounds)
         p.reorder(perm)
         x, y, z = p.pos.T
         return Traversal(self.loops, x, y, z, p.mass, p.h, (start, lo, nc, cs), self.reach, self.cutoff, self.pair_once)

@@ -63,19 +63,27 @@ def grid_point(x, y, z, dim):
 
 
 @pjit
-def _bounds(pos):
-    """Smallest and largest value of each position component, in one pass
-    (parallel reductions; min and max do not depend on the order, so the
-    result is exact): lo0, lo1, lo2, hi0, hi1, hi2."""
+def _bounds(pos, dim):
+    """Smallest and largest value of each of the ``dim`` active position
+    components, in one pass (parallel reductions; min and max do not depend
+    on the order, so the result is exact): lo0, lo1, lo2, hi0, hi1, hi2,
+    with (0, 0) for the components beyond ``dim`` (zero). The drift
+    finds the same on its way (:func:`toystar.integrators.kick_drift`)."""
     lo0 = lo1 = lo2 = np.inf
     hi0 = hi1 = hi2 = -np.inf
     for i in prange(pos.shape[0]):
         lo0 = min(lo0, pos[i, 0])
         hi0 = max(hi0, pos[i, 0])
-        lo1 = min(lo1, pos[i, 1])
-        hi1 = max(hi1, pos[i, 1])
-        lo2 = min(lo2, pos[i, 2])
-        hi2 = max(hi2, pos[i, 2])
+        if dim >= 2:
+            lo1 = min(lo1, pos[i, 1])
+            hi1 = max(hi1, pos[i, 1])
+        if dim == 3:
+            lo2 = min(lo2, pos[i, 2])
+            hi2 = max(hi2, pos[i, 2])
+    if dim < 2:
+        lo1 = hi1 = 0.0
+    if dim < 3:
+        lo2 = hi2 = 0.0
     return lo0, lo1, lo2, hi0, hi1, hi2
 
 
@@ -92,8 +100,9 @@ def _bin(pos, dim, lo, nc, cs, cid, counts):
     size = (n + nchunk - 1) // nchunk
     for t in prange(nchunk):
         for i in range(t * size, min(n, (t + 1) * size)):
-            ca = cell_coord(pos[i, k0], lo[0], inv_cs, nc[0])
-            cb = cell_coord(pos[i, k1], lo[1], inv_cs, nc[1])
+            # (axes holding an inactive component have one cell: not read)
+            ca = cell_coord(pos[i, k0], lo[0], inv_cs, nc[0]) if dim == 3 else 0
+            cb = cell_coord(pos[i, k1], lo[1], inv_cs, nc[1]) if dim >= 2 else 0
             cc = cell_coord(pos[i, k2], lo[2], inv_cs2, nc[2])
             c = (ca * nc[1] + cb) * nc[2] + cc
             cid[i] = c
@@ -114,7 +123,7 @@ def _place(cid, counts, perm):
             counts[t, c] += 1
 
 
-def grid(pos, dim, cell_size, max_cells):
+def grid(pos, dim, cell_size, max_cells, bounds=None):
     """Choose the grid: origin ``lo`` (3,), cells per axis ``nc`` (3,), side ``cs``.
 
     Cells are ``cs`` wide on the outer axes and ``cs / SUBDIVISION[dim]`` on
@@ -122,12 +131,13 @@ def grid(pos, dim, cell_size, max_cells):
     ``max_cells`` cells (particles flying apart); then it grows until it fits,
     which keeps memory O(N) and the search correct (larger cells only add
     candidates). (Python: a handful of operations once a step, on the bounds
-    from one parallel pass, :func:`_bounds`.)
+    from one parallel pass, :func:`_bounds`, or the ``bounds`` given.)
     """
     lo = np.zeros(3)
     ext = np.zeros(3)
     nc = np.ones(3, dtype=np.int64)
-    bounds = _bounds(pos)
+    if bounds is None:
+        bounds = _bounds(pos, dim)
     for a in range(3 - dim, 3):
         c = (a + dim) % 3  # the component on grid axis a (see axes)
         lo_a, hi_a = bounds[c], bounds[3 + c]
@@ -207,7 +217,7 @@ def stencil(g0, g1, g2, lo, nc, cs, reach, dim):
     )
 
 
-def sort_by_cell(pos, dim, cell_size, max_cells):
+def sort_by_cell(pos, dim, cell_size, max_cells, bounds=None):
     """Counting sort of particles by cell.
 
     Parameters
@@ -216,6 +226,8 @@ def sort_by_cell(pos, dim, cell_size, max_cells):
     dim : number of active components.
     cell_size : smallest allowed cell side (inf: one cell).
     max_cells : upper bound on the number of cells.
+    bounds : the positions' bounds (lo0, lo1, lo2, hi0, hi1, hi2) where they
+        are known (:func:`toystar.integrators.kick_drift`), else found here.
 
     Returns
     -------
@@ -224,13 +236,13 @@ def sort_by_cell(pos, dim, cell_size, max_cells):
         in the sorted order.
     lo, nc, cs : the grid (see :func:`grid`).
     """
-    return _sort(pos, dim, cell_size, max_cells, numba.get_num_threads())
+    return _sort(pos, dim, cell_size, max_cells, numba.get_num_threads(), bounds)
 
 
-def _sort(pos, dim, cell_size, max_cells, threads):
+def _sort(pos, dim, cell_size, max_cells, threads, bounds=None):
     """:func:`sort_by_cell` with ``threads`` chunks."""
     n = pos.shape[0]
-    lo, nc, cs = grid(pos, dim, cell_size, max_cells)
+    lo, nc, cs = grid(pos, dim, cell_size, max_cells, bounds)
     ncell = int(nc.prod())
     if ncell >= 2**31 or n >= 2**31:
         raise ValueError(f"sort_by_cell: {n} particles in {ncell} cells; at most 2^31 - 1 of each")
