@@ -431,7 +431,10 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
             rci2 = (cutoff * h[i]) ** 2
             ci = S.density_start(i, D)
             s = S.density_zero()
-            spans = ((i + 1, end), s1, s2, s3, s4)
+            if DIM == 3:
+                spans = ((i + 1, end), s1, s2, s3, s4)
+            else:  # (one cell on axis 0: the rows a + 1 are empty)
+                spans = ((i + 1, end), s1)
             if UNIFORM_H:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
@@ -545,7 +548,10 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
             sx = 0.0
             sy = 0.0
             sz = 0.0
-            spans = ((i + 1, end), s1, s2, s3, s4)
+            if DIM == 3:
+                spans = ((i + 1, end), s1, s2, s3, s4)
+            else:  # (one cell on axis 0: the rows a + 1 are empty)
+                spans = ((i + 1, end), s1)
             if UNIFORM_H:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
