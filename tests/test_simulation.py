@@ -234,7 +234,9 @@ def test_fused_closing_kick_equals_the_separate_passes(rng):
 def test_passes_over_the_active_components_equal_the_full_passes(dim, scheme):
     # the drift, the closing kick and the reorder touch components 0 .. dim - 1
     # only (Particles.dim); the others are zero, so a run whose passes go over
-    # all three (p.dim = 3) computes the same bits, and they stay zero
+    # all three (p.dim = 3) computes the same bits, and they stay zero. And the
+    # reorder leaves equal masses and a fixed h in place (Particles.uniform):
+    # the same bits as permuting them
     from toystar.config import parse_config
 
     data = {"dim": dim, "kernel": "cubic", "dt": 0.01, "steps": 12}
@@ -245,10 +247,12 @@ def test_passes_over_the_active_components_equal_the_full_passes(dim, scheme):
     cfg = parse_config(data)
     lean, full = Simulation(cfg), Simulation(cfg)
     full.p.dim = 3
+    full.p.uniform = ()
     lean.run()
     full.run()
     assert lean.p.dim == dim and (lean.scheme_name == "standard") == (scheme == "standard")
-    for name in ("pos", "vel", "acc", "rho", "h", "ids"):
+    assert lean.p.uniform == (("mass", "h") if scheme == "report" else ("mass",))
+    for name in ("pos", "vel", "acc", "rho", "pressure", "mass", "h", "ids", "body"):
         np.testing.assert_array_equal(getattr(lean.p, name), getattr(full.p, name), err_msg=name)
     for name in ("pos", "vel", "acc"):
         assert not getattr(lean.p, name)[:, dim:].any()

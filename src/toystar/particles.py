@@ -8,16 +8,18 @@ from ._numba import pjit, prange
 
 
 @pjit
-def _gather_first(perm, dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o):
-    """new[i] = old[perm[i]] for positions, masses, h and bodies in one
-    parallel pass (:meth:`Particles.reorder`); the position components
-    beyond ``dim`` (zero) are set to zero, not read."""
+def _gather_first(perm, dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o, move_mass, move_h):
+    """new[i] = old[perm[i]] for positions, bodies and (``move_mass``,
+    ``move_h``) masses and h in one parallel pass (:meth:`Particles.reorder`);
+    the position components beyond ``dim`` (zero) are set to zero, not read."""
     for i in prange(perm.shape[0]):
         j = perm[i]
         for k in range(3):
             pos_o[i, k] = pos[j, k] if k < dim else 0.0
-        mass_o[i] = mass[j]
-        h_o[i] = h[j]
+        if move_mass:
+            mass_o[i] = mass[j]
+        if move_h:
+            h_o[i] = h[j]
         body_o[i] = body[j]
 
 
@@ -99,6 +101,8 @@ class Particles:
     vpred, upred : velocities (N, 3) and u (N,) the forces see: the
         leapfrog's prediction to the time of the force evaluation.
 
+    uniform : names among ``mass`` and ``h`` whose values are all equal
+        for the whole run (the run says so): a reorder leaves them in place.
     dim : the run's dimension: the passes over the vectors (drift, kicks,
         bounds, sort, reorder) touch components 0 .. dim - 1 only (3, every
         component, unless the run sets it; :class:`toystar.simulation.Simulation`
@@ -126,6 +130,7 @@ class Particles:
     divv: np.ndarray | None = None
     vpred: np.ndarray | None = None
     upred: np.ndarray | None = None
+    uniform: tuple = ()
     dim: int = 3
     bounds: tuple | None = field(default=None, repr=False, compare=False)
     _spare: dict = field(default_factory=dict, repr=False, compare=False)
@@ -177,15 +182,21 @@ class Particles:
         (positions into ``acc``'s, masses and h into ``rho``'s and
         ``pressure``'s), the second pass's go into the memory the first
         freed, and the last freed memory becomes the scratch arrays (only the
-        bodies keep a spare buffer). Two parallel passes in all.
+        bodies keep a spare buffer). Two parallel passes in all. The arrays
+        of :attr:`uniform` stay where they are (a permutation of equal
+        values is the same array); the ids then take ``rho``'s memory.
         """
         pos, vel, mass, h, ids, body = (getattr(self, name) for name in self.STATE)
+        move_mass, move_h = "mass" not in self.uniform, "h" not in self.uniform
         body_o = _recast(self._spare.get("body"), body)
-        pos_o, mass_o, h_o = _recast(self.acc, pos), _recast(self.rho, mass), _recast(self.pressure, h)
-        _gather_first(perm, self.dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o)
-        vel_o, ids_o = _recast(pos, vel), _recast(mass, ids)
+        pos_o = _recast(self.acc, pos)
+        mass_o = _recast(self.rho, mass) if move_mass else mass
+        h_o = _recast(self.pressure, h) if move_h else h
+        _gather_first(perm, self.dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o, move_mass, move_h)
+        vel_o, ids_o = _recast(pos, vel), _recast(mass if move_mass else self.rho, ids)
         _gather_second(perm, vel, ids, vel_o, ids_o)
-        acc, rho, pressure = _recast(vel, self.acc), _recast(h, self.rho), _recast(ids, self.pressure)
+        acc, rho = _recast(vel, self.acc), _recast(ids, self.rho)
+        pressure = _recast(h, self.pressure) if move_h else self.pressure
         self.pos, self.vel, self.mass, self.h, self.ids, self.body = pos_o, vel_o, mass_o, h_o, ids_o, body_o
         self.acc, self.rho, self.pressure = acc, rho, pressure
         self._spare["body"] = body

@@ -115,6 +115,9 @@ class Simulation:
         # conditions or the snapshot), so what depends on it is computed once
         self.uniform_h = bool(self.p.h.min() == self.p.h.max()) and not cfg.adaptive_h
         self._hmax = float(self.p.h.max())
+        # (masses are fixed for the run; a reorder leaves equal values in place)
+        equal_mass = bool(self.p.mass.min() == self.p.mass.max())
+        self.p.uniform = tuple(name for name, same in (("mass", equal_mass), ("h", self.uniform_h)) if same)
         #: cap of an adaptive h (``h_max``: 10 times the largest starting h)
         self.h_max = cfg.h_max if cfg.adaptive_h else self._hmax
         # each pair once (sph.traversal.density_pairs) where it applies: a

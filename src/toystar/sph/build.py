@@ -115,14 +115,16 @@ def cache_loaded(dispatcher, key, name, tag):
 @functools.cache
 def _source_hash() -> str:
     """Hash of every source a compiled copy is built from: the traversals,
-    all schemes (a scheme may use another's functions), the kernels and the
-    cell helpers."""
+    all schemes (a scheme may use another's functions), the kernels, the
+    cell helpers and the equations of state. (numba's cache checks only the
+    compiled function's own file.)"""
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha1()
     for folder in ("sph", "sph/schemes", "kernels", "neighbours"):
         for path in sorted((root / folder).glob("*.py")):
             digest.update(path.read_bytes())
-    digest.update((root / "_numba.py").read_bytes())
+    for name in ("_numba.py", "eos.py"):  # (eos: the schemes call it)
+        digest.update((root / name).read_bytes())
     return digest.hexdigest()[:10]
 
 
