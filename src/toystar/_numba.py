@@ -26,6 +26,28 @@ inline = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=False, inline="a
 prange = numba.prange
 
 
+def _noalias_option() -> bool:
+    """Teach numba's CPU target the option ``noalias``: its compiler has the
+    flag (``Flags.noalias``: every pointer argument of the compiled function
+    marked LLVM ``noalias``, C's ``restrict``), but ``njit`` does not take
+    it. Returns whether the option is available (False on a numba without
+    the flag: the loops then compile without it, as before)."""
+    from numba.core import compiler, cpu, options
+
+    if not hasattr(compiler.Flags, "noalias"):
+        return False
+    if not hasattr(cpu.CPUTargetOptions, "noalias"):
+        cpu.CPUTargetOptions.noalias = options.TargetOptions.Mapping("noalias")
+    return True
+
+
+#: ``noalias`` may be passed to ``numba.njit`` (see :func:`_noalias_option`).
+#: The pair-once rows take it (:mod:`toystar.sph.traversal`): no array they
+#: write is reachable through another of their arguments, and LLVM may then
+#: keep loads ahead of the pair's stores (disc2d force loop: 10% faster).
+NOALIAS = _noalias_option()
+
+
 #: the most threads a run may take in this process (None: all of numba's); a
 #: worker of a sweep's cluster sets it to its share of the cores
 MAX_THREADS = None

@@ -34,7 +34,7 @@ import numba
 import numpy as np
 
 from .. import warm
-from .._numba import SUM_FLAGS
+from .._numba import NOALIAS, SUM_FLAGS
 from ..kernels import get_kernel
 from ..neighbours.cells import large_cut, large_grid
 from . import traversal
@@ -45,6 +45,9 @@ _FLAVOURS = {
     "parallel": {"parallel": True},
     "serial_sum": {"fastmath": SUM_FLAGS},
     "parallel_sum": {"fastmath": SUM_FLAGS, "parallel": True},
+    # serial_sum whose array arguments do not overlap where one is written
+    # (toystar._numba.NOALIAS)
+    "row_sum": {"fastmath": SUM_FLAGS, **({"noalias": True} if NOALIAS else {})},
 }
 
 

@@ -635,10 +635,10 @@ TEMPLATES = {
     "_span_room": "inline",
     "_partners": "inline",
     "_density_pair": "inline",
-    "_density_row": "serial_sum",
+    "_density_row": "row_sum",
     "density_pairs": "parallel_sum",
     "_force_pair": "inline",
-    "_force_row": "serial_sum",
+    "_force_row": "row_sum",
     "_force_extra": "serial_sum",
     "force_pairs": "parallel_sum",
 }
