@@ -28,6 +28,9 @@ from toystar.simulation import Simulation
 started = []
 start = warm.start
 warm.start = lambda sim: started.append(start(sim)) or started[-1]
+served = []  # the traversals the run had the compile server compile
+serve = warm.compile_elsewhere
+warm.compile_elsewhere = lambda key, name, sig: served.append(name) or serve(key, name, sig)
 cfg = parse_config(json.loads(sys.argv[1]))
 sim = Simulation(cfg)
 force = sim.loops.force_pairs
@@ -36,7 +39,7 @@ misses = sum(force.stats.cache_misses.values())
 sim.advance()
 again = Simulation(cfg)  # the cache is warm now: no second helper
 np.save(sys.argv[2], np.concatenate([sim.p.rho, sim.p.acc.ravel(), sim.p.ids.astype(float)]))
-print(json.dumps({"started": started, "hits": hits, "misses": misses}))
+print(json.dumps({"started": started, "hits": hits, "misses": misses, "served": served}))
 """
 
 
@@ -61,8 +64,11 @@ def test_a_cold_run_loads_its_loops_and_computes_what_a_warm_run_computes(tmp_pa
         assert run.returncode == 0, run.stderr
         reports.append(json.loads(run.stdout.strip().splitlines()[-1]))
     assert [r["started"] for r in reports] == [[helper, False], [False, False]]
-    # the force loop came from the cache, not from the run's own compiler
+    # the force loop came from the cache, not from the run's own compiler:
+    # compiled by the helper (which had done its part), or by the server
     assert reports[0]["hits"] >= 1 and reports[0]["misses"] == 0, reports
+    assert ("force_pairs" in reports[0]["served"]) == (not helper), reports
+    assert reports[1]["served"] == [], reports
     np.testing.assert_array_equal(np.load(tmp_path / "state0.npy"), np.load(tmp_path / "state1.npy"))
 
 

@@ -243,7 +243,7 @@ def _serve():
 # ---- the helper process ------------------------------------------------------
 
 
-def _one_cell(pos, dim, cell_size, max_cells):
+def _one_cell(pos, dim, cell_size, max_cells, bounds=None):
     """Stand-in for :func:`toystar.neighbours.cells.sort_by_cell`, with the
     same types: every particle in one cell, in the order given."""
     n = len(pos)
