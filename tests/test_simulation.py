@@ -262,9 +262,8 @@ def test_passes_over_the_active_components_equal_the_full_passes(dim, scheme):
 @pytest.mark.parametrize("dim", [1, 2, 3])
 def test_drift_finds_the_bounds_the_sort_would(dim, rng):
     # kick_drift returns the new positions' bounds (handed to the sort, which
-    # then skips its own pass): exactly cells._bounds of the result
-    from toystar.integrators import kick_drift
-    from toystar.neighbours.cells import _bounds
+    # then skips its own pass): exactly those the sort finds without them
+    from toystar.integrators import kick_drift, position_bounds
     from toystar.particles import component_array
 
     n = 5003
@@ -274,6 +273,6 @@ def test_drift_finds_the_bounds_the_sort_would(dim, rng):
     want = pos + 0.1 * (vel + 0.05 * acc)
     got = kick_drift(pos, vel, acc, 0.05, 0.1, dim)
     np.testing.assert_allclose(pos, want, rtol=1e-14, atol=1e-15)
-    assert got == _bounds(pos, dim)
+    assert got == position_bounds(pos, dim)
     lo, hi = pos.min(0), pos.max(0)
     assert got == tuple(lo) + tuple(hi)

@@ -13,23 +13,41 @@ import numpy as np
 from ._numba import pjit, prange
 
 
-@pjit
 def kick_drift(pos, vel, acc, half, dt, dim):
     """v += half a, then r += dt v, in one pass (eqs. 12 and 13 as corrected),
     for the components 0 .. ``dim`` - 1 (the others are zero and stay so).
 
-    Returns the new positions' bounds, lo0, lo1, lo2, hi0, hi1, hi2
-    (:func:`toystar.neighbours.cells.sort_by_cell` takes them instead of a
-    pass of its own; min and max do not depend on the order, so they equal
-    that pass's to the bit). Components beyond ``dim`` get (0, 0)."""
+    Returns the new positions' bounds (:func:`position_bounds`), which
+    :func:`toystar.neighbours.cells.sort_by_cell` takes instead of a pass of
+    its own."""
+    return _drift(pos, vel, acc, half, dt, dim, True)
+
+
+#: the velocities of :func:`position_bounds` (never read; the drift's type)
+_NO_VEL = np.zeros((0, 3))
+
+
+def position_bounds(pos, dim):
+    """Smallest and largest value of each of the ``dim`` active position
+    components, in one parallel pass: lo0, lo1, lo2, hi0, hi1, hi2, with
+    (0, 0) for the components beyond ``dim`` (zero). The drift's pass
+    without the drift, so the two agree to the bit (min and max do not
+    depend on the order)."""
+    return _drift(pos, _NO_VEL, pos, 0.0, 0.0, dim, False)
+
+
+@pjit
+def _drift(pos, vel, acc, half, dt, dim, move):
+    """:func:`kick_drift` (``move``) or :func:`position_bounds` alone."""
     lo0 = lo1 = lo2 = np.inf
     hi0 = hi1 = hi2 = -np.inf
     for i in prange(pos.shape[0]):
-        for k in range(3):
-            if k < dim:  # (range(3) unrolls; range(dim) would not: 1.6x slower)
-                v = vel[i, k] + half * acc[i, k]
-                vel[i, k] = v
-                pos[i, k] += dt * v
+        if move:
+            for k in range(3):
+                if k < dim:  # (range(3) unrolls; range(dim) would not: 1.6x slower)
+                    v = vel[i, k] + half * acc[i, k]
+                    vel[i, k] = v
+                    pos[i, k] += dt * v
         lo0 = min(lo0, pos[i, 0])
         hi0 = max(hi0, pos[i, 0])
         if dim >= 2:

@@ -36,6 +36,7 @@ import numba
 import numpy as np
 
 from .._numba import inline, jit, pjit, prange
+from ..integrators import position_bounds
 
 #: cells along the innermost grid axis per side ``cs``, by dimension (index
 #: ``dim``): in 3D the innermost axis is cut twice as fine, so that a row of
@@ -60,31 +61,6 @@ def grid_point(x, y, z, dim):
     if dim == 2:
         return z, x, y
     return y, z, x
-
-
-@pjit
-def _bounds(pos, dim):
-    """Smallest and largest value of each of the ``dim`` active position
-    components, in one pass (parallel reductions; min and max do not depend
-    on the order, so the result is exact): lo0, lo1, lo2, hi0, hi1, hi2,
-    with (0, 0) for the components beyond ``dim`` (zero). The drift
-    finds the same on its way (:func:`toystar.integrators.kick_drift`)."""
-    lo0 = lo1 = lo2 = np.inf
-    hi0 = hi1 = hi2 = -np.inf
-    for i in prange(pos.shape[0]):
-        lo0 = min(lo0, pos[i, 0])
-        hi0 = max(hi0, pos[i, 0])
-        if dim >= 2:
-            lo1 = min(lo1, pos[i, 1])
-            hi1 = max(hi1, pos[i, 1])
-        if dim == 3:
-            lo2 = min(lo2, pos[i, 2])
-            hi2 = max(hi2, pos[i, 2])
-    if dim < 2:
-        lo1 = hi1 = 0.0
-    if dim < 3:
-        lo2 = hi2 = 0.0
-    return lo0, lo1, lo2, hi0, hi1, hi2
 
 
 @pjit
@@ -131,13 +107,14 @@ def grid(pos, dim, cell_size, max_cells, bounds=None):
     ``max_cells`` cells (particles flying apart); then it grows until it fits,
     which keeps memory O(N) and the search correct (larger cells only add
     candidates). (Python: a handful of operations once a step, on the bounds
-    from one parallel pass, :func:`_bounds`, or the ``bounds`` given.)
+    from one parallel pass, :func:`toystar.integrators.position_bounds`, or
+    the ``bounds`` given.)
     """
     lo = np.zeros(3)
     ext = np.zeros(3)
     nc = np.ones(3, dtype=np.int64)
     if bounds is None:
-        bounds = _bounds(pos, dim)
+        bounds = position_bounds(pos, dim)
     for a in range(3 - dim, 3):
         c = (a + dim) % 3  # the component on grid axis a (see axes)
         lo_a, hi_a = bounds[c], bounds[3 + c]
