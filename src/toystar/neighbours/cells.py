@@ -194,6 +194,28 @@ def stencil(g0, g1, g2, lo, nc, cs, reach, dim):
     )
 
 
+@inline
+def box(g0, g1, g2, r, lo, nc, cs, dim):
+    """The cells holding every point within ``r`` of grid point
+    (g0, g1, g2) on each axis (a box of side 2 r), as :func:`stencil`
+    returns them: for a radius r below the cell side, about (1 + 2 r / cs)
+    cells an axis rather than the stencil's 3. ``r`` finite.
+
+    Exact at the edges: cell coordinates grow with the coordinate, and a
+    point within r of g on an axis lies between the rounded g - r and
+    g + r, so its cell lies between theirs."""
+    inv_cs = 1.0 / cs
+    inv_cs2 = inv_cs * SUBDIVISION[dim]
+    return (
+        cell_coord(g0 - r, lo[0], inv_cs, nc[0]),
+        cell_coord(g0 + r, lo[0], inv_cs, nc[0]) + 1,
+        cell_coord(g1 - r, lo[1], inv_cs, nc[1]),
+        cell_coord(g1 + r, lo[1], inv_cs, nc[1]) + 1,
+        cell_coord(g2 - r, lo[2], inv_cs2, nc[2]),
+        cell_coord(g2 + r, lo[2], inv_cs2, nc[2]) + 1,
+    )
+
+
 def sort_by_cell(pos, dim, cell_size, max_cells, bounds=None):
     """Counting sort of particles by cell.
 

@@ -63,7 +63,7 @@ import math
 import numpy as np
 
 from .._numba import prange
-from ..neighbours.cells import SUBDIVISION, cell_of, grid_point, stencil
+from ..neighbours.cells import SUBDIVISION, box, cell_of, grid_point, stencil
 
 # Bound by toystar.sph.build for each compiled copy (see the module docstring).
 S = None
@@ -85,27 +85,47 @@ def _reach(hi, cutoff, cs, reach, hcut):
 def density_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
     """Density loop, gather form: for every i the scheme's density sums over
     the j with r_ij < cutoff h_i (the kernel's support when ``COMPACT``)."""
-    for i in prange(x.shape[0]):
-        _density_gather_one(
-            np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
-        )
+    n = x.shape[0]
+    for t in prange((n + CHUNK - 1) // CHUNK):
+        buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint64)
+        for i in range(t * CHUNK, min(n, (t + 1) * CHUNK)):
+            buf = _density_gather_one(
+                np.int64(i), x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs,
+                _reach(h[i], cutoff, cs, reach, hcut), D, buf,
+            )  # fmt: skip
 
 
 def density_subset(idx, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, D):
     """:func:`density_gather` for the particles ``idx`` only (the others'
     fields are left as they are): the later sweeps of an adaptive h, and the
     large particles of :func:`density_pairs`."""
-    for k in prange(idx.shape[0]):
-        i = idx[k]
-        _density_gather_one(
-            i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D
-        )
+    n = idx.shape[0]
+    for t in prange((n + CHUNK - 1) // CHUNK):
+        buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint64)
+        for k in range(t * CHUNK, min(n, (t + 1) * CHUNK)):
+            i = idx[k]
+            buf = _density_gather_one(
+                i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, _reach(h[i], cutoff, cs, reach, hcut), D, buf
+            )
 
 
-def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D):
+#: particles a task of the gather loops (each allocates one buffer for its
+#: particles' neighbours)
+CHUNK = 64
+
+
+def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, D, buf):
     """Particle i of :func:`density_gather` (a compiled function of its own:
     the parallel loop then holds no tuples, which numba's parfor analysis
-    mishandles, and compiles faster)."""
+    mishandles, and compiles faster). Returns ``buf``, the work space of a
+    per-particle h, grown if it had too little room.
+
+    One h: every candidate of the stencil is summed (a compact kernel is 0
+    past its support), a loop that vectorises. Per-particle h: the cells
+    follow a high quantile of h, so most candidates of the stencil lie past
+    a typical h_i's support: only the cells of the box around the support
+    are searched, and the neighbours found first (branch-free, as in
+    :func:`_partners`), then summed."""
     xi = x[i]
     yi = y[i]
     zi = z[i]
@@ -113,24 +133,53 @@ def _density_gather_one(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reac
     inv_hi = inv_h[i]
     rc2 = (cutoff * hi) ** 2
     g0, g1, g2 = grid_point(xi, yi, zi, DIM)
-    a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach, DIM)
     ci = S.density_start(i, D)
     s = S.density_zero()
-    for a in range(a0, a1):
-        for b in range(b0, b1):
-            row = (a * nc[1] + b) * nc[2]
-            for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
-                dx = xi - x[j]
-                dy = yi - y[j] if DIM >= 2 else 0.0
-                dz = zi - z[j] if DIM == 3 else 0.0
-                r2 = dx * dx + dy * dy + dz * dz
-                if COMPACT or r2 < rc2:
-                    r = math.sqrt(r2)
-                    q = r * inv_hi
-                    s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
+    if UNIFORM_H or not cutoff < math.inf:
+        a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, reach, DIM)
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if COMPACT or r2 < rc2:
+                        r = math.sqrt(r2)
+                        q = r * inv_hi
+                        s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
+    else:
+        a0, a1, b0, b1, c0, c1 = box(g0, g1, g2, cutoff * hi * (1.0 + 1e-12), lo, nc, cs, DIM)
+        room = 0
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                room += start[row + c1] - start[row + c0]
+        if room > buf.shape[0]:
+            buf = np.empty(2 * room, dtype=np.uint64)
+        count = np.uint64(0)
+        for a in range(a0, a1):
+            for b in range(b0, b1):
+                row = (a * nc[1] + b) * nc[2]
+                for j in range(np.uint64(start[row + c0]), np.uint64(start[row + c1])):
+                    dx = xi - x[j]
+                    dy = yi - y[j] if DIM >= 2 else 0.0
+                    dz = zi - z[j] if DIM == 3 else 0.0
+                    buf[count] = j
+                    count += np.uint64(1) if dx * dx + dy * dy + dz * dz < rc2 else np.uint64(0)
+        for k in range(count):
+            j = buf[k]
+            dx = xi - x[j]
+            dy = yi - y[j] if DIM >= 2 else 0.0
+            dz = zi - z[j] if DIM == 3 else 0.0
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            q = r * inv_hi
+            s = S.density_gather(s, ci, j, m[j], dx, dy, dz, r, K.f(q, DIM), K.df(q, DIM), D)
     S.density_clear(i, D)
     S.density_add(i, s, D)
     S.density_finish(i, hi, D)
+    return buf
 
 
 def force_gather(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, reach, hcut, B, F, acc):
