@@ -117,3 +117,43 @@ def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):
 
     with_prediction, without = mean_sweeps(True), mean_sweeps(False)
     assert with_prediction < 0.95 * without
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, monkeypatch):
+    # the force loop takes the pair-once partners the first density sweep
+    # kept (toystar.sph.build.Traversal.keep_partners): a superset, whose
+    # extra pairs add zeros, so the run is the same to the bit as one that
+    # finds them afresh; with room for a few partners only (most particles
+    # overflow) and any growth of h counted (most cells find their own),
+    # both fallbacks run too
+    from toystar.sph.build import Traversal
+
+    used = []
+    kept = Traversal._partners_kept
+
+    def spy(self):
+        plist, pcount, ok = kept(self)
+        used.append((int(ok.sum()), int(ok.size - ok.sum()), int((pcount > plist.shape[1]).sum())))
+        return plist, pcount, ok
+
+    def run():
+        sim = Simulation(_star(dim, 1500, steps=6, output_every=6, dt=0.002, viscosity="monaghan"))
+        for _ in range(6):
+            sim.advance()
+        o = np.argsort(sim.p.ids)
+        return [a[o] for a in (sim.p.pos, sim.p.vel, sim.p.h, sim.p.acc)]
+
+    monkeypatch.setattr(Traversal, "_partners_kept", spy)
+    kept_runs = [run()]
+    assert sum(cells_ok > 0 for cells_ok, _, _ in used) >= 5  # (not at the start: h there is a first guess)
+    monkeypatch.setattr(Traversal, "KEEP", {2: 3, 3: 6})
+    monkeypatch.setattr(Traversal, "KEEP_USE", 1.0)
+    used.clear()
+    kept_runs.append(run())
+    assert any(off > 0 for _, off, _ in used) and any(over > 0 for _, _, over in used)
+    monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
+    afresh = run()
+    for kept_run in kept_runs:
+        for a, b in zip(kept_run, afresh, strict=True):
+            np.testing.assert_array_equal(a, b)

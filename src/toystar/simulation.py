@@ -297,6 +297,7 @@ class Simulation:
         if dt > 0.0 and p.divv is not None:
             _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
         t = self._traversal(p, self.cell_size(p))
+        t.keep_partners(self._work)  # (for the force loop)
         # each particle's bracket of the root, open, and whether it stepped
         # (made after the sort: they start the same for every particle)
         lo, hi, active = np.zeros(n), np.full(n, math.inf), np.zeros(n, dtype=np.bool_)

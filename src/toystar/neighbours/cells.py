@@ -216,6 +216,26 @@ def box(g0, g1, g2, r, lo, nc, cs, dim):
     )
 
 
+@jit
+def clear_around_grown(x, y, z, h, h_kept, factor, lo, nc, cs, dim, ok):
+    """ok[c] = False for every cell c within the stencil of reach 1 (one cell
+    on the outer axes, SUBDIVISION[dim] on the innermost) of a particle
+    whose h exceeds ``factor`` times its ``h_kept``; returns how many do.
+    (The pair-once blocks that may hold such a particle's pairs: see
+    :meth:`toystar.sph.build.Traversal.keep_partners`.)"""
+    count = 0
+    for i in range(h.shape[0]):
+        if not h[i] <= factor * h_kept[i]:
+            count += 1
+            g0, g1, g2 = grid_point(x[i], y[i], z[i], dim)
+            a0, a1, b0, b1, c0, c1 = stencil(g0, g1, g2, lo, nc, cs, 1, dim)
+            for a in range(a0, a1):
+                for b in range(b0, b1):
+                    for c in range(c0, c1):
+                        ok[(a * nc[1] + b) * nc[2] + c] = False
+    return count
+
+
 def sort_by_cell(pos, dim, cell_size, max_cells, bounds=None):
     """Counting sort of particles by cell.
 

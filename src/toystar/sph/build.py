@@ -36,7 +36,7 @@ import numpy as np
 from .. import warm
 from .._numba import NOALIAS, SUM_FLAGS
 from ..kernels import get_kernel
-from ..neighbours.cells import large_cut, large_grid
+from ..neighbours.cells import clear_around_grown, large_cut, large_grid
 from . import traversal
 
 _FLAVOURS = {
@@ -224,6 +224,11 @@ def _codegen(dim):
         llvm.set_option("", "-force-vector-interleave=0")
 
 
+#: no kept partners (Traversal.keep_partners)
+_NO_LIST = (np.empty((0, 1), dtype=np.uint32), np.empty(0, dtype=np.uint32))
+_NO_CELLS = np.empty(0, dtype=np.bool_)
+
+
 class Traversal:
     """One force evaluation's neighbour structure: the cell-sorted arrays and
     the grid, which loop family runs (gather or pair-once), and the large
@@ -257,12 +262,60 @@ class Traversal:
         self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
+        self._kept = None  # (plist, pcount, the h they were found with): keep_partners
 
     def with_h(self, h):
         """The same grid and arrays with new smoothing lengths ``h`` (the
-        particles whose h grew past the cut become large)."""
+        particles whose h grew past the cut become large), and the partners
+        kept (:meth:`keep_partners`)."""
         grid = (self.start, self.lo, self.nc, self.cs)
-        return Traversal(self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once)
+        t = Traversal(self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once)
+        t._kept = self._kept
+        return t
+
+    #: partners kept a particle by :meth:`keep_partners` (a particle with
+    #: more has the force loop find its own): in 2D disc2d-full at N = 1e6
+    #: 9.0 on average, more than 24 for 0.04% of the particles
+    KEEP = {2: 24, 3: 64}
+    #: the partners kept are those within KEEP_GROW times the radius, and
+    #: the force loop takes those of a cell if no h nearby has grown by more
+    #: than KEEP_USE since (below KEEP_GROW by a margin far above rounding)
+    KEEP_GROW = 1.02
+    KEEP_USE = 1.01
+
+    def keep_partners(self, store):
+        """Have the next full density sweep keep each particle's pair-once
+        partners (per-particle h), so that the force loop need not find them
+        again (issue 10: finding them was 40% of the force loop in
+        disc2d-full): those within KEEP_GROW times cutoff max(h_i, h_j), so
+        that they hold the partners of the h the density iteration
+        converges to unless an h grows by more. The extra partners add
+        zeros. A particle whose h grew by more than KEEP_USE (in disc2d-full
+        at 1e6 about 400, by up to 7%) may be missing from the partners of
+        the particles whose pair-once block holds it: the force loop finds
+        the partners itself in every cell within the stencil of its cell
+        (:func:`toystar.neighbours.cells.clear_around_grown`), as it does
+        for a particle with more than KEEP partners. ``store``: a dict whose
+        arrays are reused from one evaluation to the next."""
+        if self.loops.uniform or not self.pair_once or self.loops.dim not in self.KEEP:
+            return
+        n, k = len(self.x), self.KEEP[self.loops.dim]
+        if store.get("plist") is None or store["plist"].shape != (n, k):
+            store["plist"] = np.empty((n, k), dtype=np.uint32)
+            store["pcount"] = np.empty(n, dtype=np.uint32)
+        self._kept = (store["plist"], store["pcount"], self.h.copy())
+
+    def _partners_kept(self):
+        """The kept partners for the force loop and the cells that may use
+        them (:meth:`keep_partners`), or empty arrays where none were kept."""
+        if self._kept is None:
+            return (*_NO_LIST, _NO_CELLS)
+        plist, pcount, h_kept = self._kept
+        ok = np.ones(len(self.start) - 1, dtype=np.bool_)
+        clear_around_grown(
+            self.x, self.y, self.z, self.h, h_kept, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
+        )
+        return plist, pcount, ok
 
     def large_grid(self):
         """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`)
@@ -286,7 +339,12 @@ class Traversal:
         if subset is not None:
             lp.density_subset(subset, *args, self.reach, self.hcut, D)
         elif self.pair_once:
-            lp.density_pairs(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D)
+            plist, pcount = _NO_LIST if self._kept is None else self._kept[:2]
+            grow2 = 1.0 if self._kept is None else self.KEEP_GROW**2
+            lp.density_pairs(
+                self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D,
+                plist, pcount, grow2,
+            )  # fmt: skip
             if len(self.large):
                 lp.density_subset(self.large, *args, self.reach, self.hcut, D)
         else:
@@ -308,6 +366,6 @@ class Traversal:
         if self.pair_once:
             direct = acc.flags.f_contiguous
             ax, ay, az = acc.T if direct else np.empty((3, len(self.x)))
-            lp.force_pairs(*args, self.hcut, self.large, B, F, ax, ay, az, not direct, acc)
+            lp.force_pairs(*args, self.hcut, self.large, B, F, ax, ay, az, not direct, acc, *self._partners_kept())
         else:
             lp.force_gather(*args, self.reach, self.hcut, B, F, acc)

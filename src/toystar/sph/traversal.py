@@ -410,10 +410,10 @@ def _span_room(first, end, s1, s2, s3, s4):
     return total
 
 
-def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf):
-    """Per-particle h: the candidates j of ``spans`` with r_ij < cutoff
-    max(h_i, h_j), into ``buf`` (room for all, :func:`_span_room`); returns
-    their number.
+def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2):
+    """Per-particle h: the candidates j of ``spans`` with
+    r_ij^2 < ``grow2`` (cutoff max(h_i, h_j))^2, into ``buf`` (room for all,
+    :func:`_span_room`); returns their number.
 
     Branch-free: every candidate is written and the count advances by the
     test's outcome. About one candidate in five is a partner, at random, so
@@ -427,7 +427,7 @@ def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf):
             dz = zi - z[j] if DIM == 3 else 0.0
             r2 = dx * dx + dy * dy + dz * dz
             buf[count] = j
-            count += np.uint64(1) if r2 < max(rci2, (cutoff * h[j]) ** 2) else np.uint64(0)
+            count += np.uint64(1) if r2 < grow2 * max(rci2, (cutoff * h[j]) ** 2) else np.uint64(0)
     return count
 
 
@@ -456,21 +456,26 @@ def _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m,
     return S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
 
 
-def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
+def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount, grow2):
     """Each pair once for the particles of row (a, b): the scheme's density
     terms of both particles (W(r, h_i) for i, W(r, h_j) for j), each side's
     kernel cut at ``cutoff`` times its own h (a compact kernel vanishes
     there by itself; a cut Gaussian's shapes are set to 0 past it, without a
     branch). One h for all: every candidate is summed (the loop
-    vectorises); per-particle h: the partners of :func:`_partners`."""
+    vectorises); per-particle h: the partners of :func:`_partners` within
+    ``grow2`` times the squared radius, which are kept in ``plist`` (N, K)
+    and their number in ``pcount`` (N,) (more than K: not kept) when
+    ``pcount`` is not empty (:meth:`toystar.sph.build.Traversal.keep_partners`).
+    The partners past the radius add zeros (each side's kernel vanishes or
+    is cut past its own radius)."""
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint64)
+    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
         if not UNIFORM_H:
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
-                buf = np.empty(2 * room, dtype=np.uint64)
+                buf = np.empty(2 * room, dtype=np.uint32)
         for i in range(start[row + c], start[row + c + 1]):
             xi = x[i]
             yi = y[i]
@@ -489,10 +494,15 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D):
                     for j in range(np.uint64(j0), np.uint64(j1)):
                         s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
             else:
-                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
+                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2)
                 for k in range(count):
-                    j = buf[k]
+                    j = np.uint64(buf[k])
                     s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
+                if pcount.shape[0] > 0:
+                    if count <= plist.shape[1]:
+                        for k in range(count):
+                            plist[i, k] = buf[k]
+                    pcount[i] = count
             S.density_add(i, s, D)
 
 
@@ -503,7 +513,7 @@ def _density_self(i, m, f0, df0, D):
     S.density_add(i, s, D)
 
 
-def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D):
+def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, grow2):
     """Density loop, each pair once (a compact kernel, or one cut at
     ``cutoff`` h; cells at least as wide as the radius of every small
     particle). The pair r = 0 of a particle
@@ -512,7 +522,8 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D):
     then redo their own sums by gather (:func:`density_subset`, which the
     driver :class:`toystar.sph.build.Traversal` calls); their terms for the
     small particles are right already, since every pair within a small
-    particle's support is in its stencil."""
+    particle's support is in its stencil. ``plist``, ``pcount``, ``grow2``:
+    the partners kept (:func:`_density_row`)."""
     n = x.shape[0]
     f0 = K.f(0.0, DIM)
     df0 = K.df(0.0, DIM)
@@ -525,10 +536,10 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D):
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D)
+                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D, plist, pcount, grow2)
             else:
                 for a in range(nc[0]):
-                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D)
+                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D, plist, pcount, grow2)
     for i in prange(n):
         S.density_finish(i, h[i], D)
 
@@ -569,21 +580,24 @@ def _force_pair(
     return s, sx, sy, sz
 
 
-def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az):
+def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az, plist, pcount, ok):
     """Each pair once for the pairs of row (a, b) (the blocks of
     :func:`_cell_spans`): the scheme's force terms, the pair acceleration added to i and,
     with m_i for m_j, taken from j; each side's kernel gradient cut at
     ``cutoff`` times its own h (see :func:`_density_row`). r = 0 (a coincident particle) has dx = 0
-    and f'(0) = 0; the max() only avoids 0 / 0."""
+    and f'(0) = 0; the max() only avoids 0 / 0. Per-particle h: the
+    partners the density loop kept (``plist``, ``pcount``: a superset, see
+    :func:`_density_row`) in the cells c with ``ok[c]``, else those of
+    :func:`_partners`."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint64)
+    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
         if not UNIFORM_H:
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
-                buf = np.empty(2 * room, dtype=np.uint64)
+                buf = np.empty(2 * room, dtype=np.uint32)
         for i in range(start[row + c], start[row + c + 1]):
             xi = x[i]
             yi = y[i]
@@ -609,10 +623,15 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                             x, y, z, m, h, inv_h, F, ax, ay, az,
                         )  # fmt: skip
             else:
-                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf)
+                if pcount.shape[0] > 0 and ok[row + c] and pcount[i] <= plist.shape[1]:
+                    count = np.uint64(pcount[i])
+                    src = plist[i]
+                else:
+                    count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, 1.0)
+                    src = buf
                 for k in range(count):
                     s, sx, sy, sz = _force_pair(
-                        s, sx, sy, sz, ci, i, buf[k], xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
+                        s, sx, sy, sz, ci, i, np.uint64(src[k]), xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
                         x, y, z, m, h, inv_h, F, ax, ay, az,
                     )  # fmt: skip
             ax[i] += sx
@@ -621,7 +640,9 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
             S.force_add(i, s, F)
 
 
-def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, copy, acc):
+def force_pairs(
+    x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, copy, acc, plist, pcount, ok
+):
     """Force loop, each pair once for the pairs within each particle's block
     (:func:`_in_block`); then the pairs across it, which have a large
     particle (``large``: h > ``hcut``), each side gathering its own
@@ -629,7 +650,9 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
     small partners, then those. ``ax, ay, az`` (N,) receive
     the pair accelerations' components (three contiguous arrays, so that
     LLVM vectorises the stores); with ``copy`` they are work space copied
-    into ``acc`` (N, 3) at the end, else they are the columns of ``acc``."""
+    into ``acc`` (N, 3) at the end, else they are the columns of ``acc``.
+    ``plist``, ``pcount``, ``ok``: the density loop's partners and the cells
+    that take them (:func:`_force_row`; empty: none)."""
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
@@ -643,10 +666,10 @@ def force_pairs(x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B,
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az)
+                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az, plist, pcount, ok)
             else:
                 for a in range(nc[0]):
-                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az)
+                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az, plist, pcount, ok)
     if not UNIFORM_H and large.shape[0] > 0:
         mark = B[6]
         # (two large particles may flag the same j from different threads:
