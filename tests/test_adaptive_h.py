@@ -96,6 +96,13 @@ def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
     assert h[0] == 1.0 and count == 2 and active.tolist() == [False, True, True]
     # too little mass in the kernel: h grows; too much: h shrinks (Newton: h - f / f')
     assert h[1] == pytest.approx(1.0 + 0.5 / 3.0) and h[2] == pytest.approx(1.0 - 1.0 / 3.0)
+    # a particle that did not step does not step again with the same rho (its
+    # bracket moved to its h): the later sweeps take only those that stepped
+    before = (h.copy(), lo.copy(), hi.copy())
+    assert sim.loops.scheme.newton_h_subset(np.arange(1), h, m, rho, drho, 1.0, 1e-4, 10.0, lo, hi, active) == 0
+    for a, b in zip((h, lo, hi), before, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert active.tolist() == [False, True, True]
 
 
 def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):

@@ -282,7 +282,8 @@ class Simulation:
 
     def _solve_h(self, p, dt=0.0):
         """h_i = eta (m_i / rho_i)^(1/d) with the density, by Newton-Raphson
-        sweeps of the density loop (:func:`toystar.sph.schemes.standard.newton_h`).
+        sweeps of the density loop (:func:`toystar.sph.schemes.standard.newton_h`,
+        then :func:`~toystar.sph.schemes.standard.newton_h_subset`).
         Returns the traversal of the converged h.
 
         The sweeps start from h predicted over the ``dt`` since the last
@@ -291,7 +292,8 @@ class Simulation:
         [0.5, 2]. The first sweep sorts the particles into cells of that h
         (:meth:`cell_size`) and sums every density; a later sweep takes the
         same cells and sums only the particles not converged yet (a density
-        depends on its own h alone), about 5% of them. ``last_sweeps``
+        depends on its own h alone), about 5% of them, and the next Newton
+        step takes only those. ``last_sweeps``
         counts the sweeps taken."""
         n = p.n
         if dt > 0.0 and p.divv is not None:
@@ -302,16 +304,28 @@ class Simulation:
         # (made after the sort: they start the same for every particle)
         lo, hi, active = np.zeros(n), np.full(n, math.inf), np.zeros(n, dtype=np.bool_)
         self.scheme.density(t, p, self._work, self.cfg)
+        sch, subset = self.loops.scheme, None
         for sweep in range(self.H_ITERATIONS):
-            unconverged = self.loops.scheme.newton_h(
-                p.h, p.mass, p.rho, self._work["drho_dh"], self.cfg.eta, self.H_TOLERANCE, self.h_max, lo, hi, active
+            args = (
+                p.h,
+                p.mass,
+                p.rho,
+                self._work["drho_dh"],
+                self.cfg.eta,
+                self.H_TOLERANCE,
+                self.h_max,
+                lo,
+                hi,
+                active,
             )
+            unconverged = sch.newton_h(*args) if subset is None else sch.newton_h_subset(subset, *args)
             self.last_sweeps = sweep + 1
             if unconverged == 0:
                 return t
             if sweep + 1 < self.H_ITERATIONS:
-                t = t.with_h(p.h)
-                self.scheme.density(t, p, self._work, self.cfg, subset=np.flatnonzero(active))
+                subset = np.flatnonzero(active) if subset is None else subset[active[subset]]
+                t = t.with_h(p.h, subset)
+                self.scheme.density(t, p, self._work, self.cfg, subset=subset)
         ids = p.ids[active][:10].tolist()
         raise NumericalError(
             f"the smoothing length did not converge in {self.H_ITERATIONS} sweeps at step {self.step_number} "

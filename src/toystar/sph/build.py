@@ -245,13 +245,16 @@ class Traversal:
     cutoff : interaction radius in units of h (the kernel's support, the
         Gaussian's truncation radius, or inf for all pairs).
     pair_once : run the pair-once loops (compact kernel, reach 1).
+    inv_h : 1 / h, if already at hand (else computed).
     """
 
-    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once):
+    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once, inv_h=None):
         self.loops = loops
         self.scheme = loops.scheme
         self.x, self.y, self.z, self.m, self.h = x, y, z, m, h
-        if loops.uniform and len(h):  # one value, not an array a step (a read-only view of stride 0)
+        if inv_h is not None:  # (1 / h as given: with_h)
+            self.inv_h = inv_h
+        elif loops.uniform and len(h):  # one value, not an array a step (a read-only view of stride 0)
             self.inv_h = np.broadcast_to(np.divide(1.0, h[:1]), h.shape)
         else:
             self.inv_h = np.divide(1.0, h)
@@ -264,12 +267,21 @@ class Traversal:
         self._large_grid = None
         self._kept = None  # (plist, pcount, the h they were found with): keep_partners
 
-    def with_h(self, h):
+    def with_h(self, h, changed=None):
         """The same grid and arrays with new smoothing lengths ``h`` (the
         particles whose h grew past the cut become large), and the partners
-        kept (:meth:`keep_partners`)."""
+        kept (:meth:`keep_partners`). With ``changed`` (indices) only those
+        particles' h differ from this traversal's, whose 1 / h is then
+        updated in place (this traversal's is no longer valid)."""
+        if changed is None or self.loops.uniform:
+            inv_h = None
+        else:
+            inv_h = self.inv_h
+            inv_h[changed] = 1.0 / h[changed]
         grid = (self.start, self.lo, self.nc, self.cs)
-        t = Traversal(self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once)
+        t = Traversal(
+            self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, inv_h
+        )
         t._kept = self._kept
         return t
 

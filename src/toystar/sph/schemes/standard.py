@@ -296,34 +296,53 @@ def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
     h_max and counts as converged). A particle whose step |h_new - h|
     exceeds ``tol`` h takes it (``h`` is updated in place, ``active`` set);
     the others keep the h their rho and drho_dh belong to. Returns the
-    number of particles that stepped (0: converged).
+    number of particles that stepped (0: converged). (A particle that did
+    not step would not step again with the same rho: its bracket moved to
+    its h, on the side its step lies; so a later sweep takes only the
+    particles that stepped: :func:`newton_h_subset`.)
     """
-    n = h.shape[0]
     count = 0
-    for i in prange(n):
-        hi_ = h[i]
-        rho_h = m[i] * (eta / hi_) ** DIM
-        f = rho[i] - rho_h
-        df = drho_dh[i] + DIM * rho_h / hi_
-        if f < 0.0:
-            lo[i] = max(lo[i], hi_)
-        else:
-            hi[i] = min(hi[i], hi_)
-        step = hi_ - f / df if df > 0.0 else -1.0
-        if not (lo[i] <= step <= hi[i]):  # (step = h at the root: kept, not bisected)
-            if math.isinf(hi[i]):
-                step = 2.0 * hi_
-            elif lo[i] == 0.0:
-                step = 0.5 * hi_
-            else:
-                step = 0.5 * (lo[i] + hi[i])
-        step = min(step, h_max)
-        moved = abs(step - hi_) > tol * hi_
-        active[i] = moved
-        if moved:
-            h[i] = step
+    for i in prange(h.shape[0]):
+        if _newton_step(i, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
             count += 1
     return count
+
+
+@particle_loop
+def newton_h_subset(idx, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+    """:func:`newton_h` for the particles ``idx`` only."""
+    count = 0
+    for k in prange(idx.shape[0]):
+        if _newton_step(idx[k], h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+            count += 1
+    return count
+
+
+@interaction
+def _newton_step(i, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+    """Particle i's step of :func:`newton_h`; returns whether it stepped."""
+    hi_ = h[i]
+    rho_h = m[i] * (eta / hi_) ** DIM
+    f = rho[i] - rho_h
+    df = drho_dh[i] + DIM * rho_h / hi_
+    if f < 0.0:
+        lo[i] = max(lo[i], hi_)
+    else:
+        hi[i] = min(hi[i], hi_)
+    step = hi_ - f / df if df > 0.0 else -1.0
+    if not (lo[i] <= step <= hi[i]):  # (step = h at the root: kept, not bisected)
+        if math.isinf(hi[i]):
+            step = 2.0 * hi_
+        elif lo[i] == 0.0:
+            step = 0.5 * hi_
+        else:
+            step = 0.5 * (lo[i] + hi[i])
+    step = min(step, h_max)
+    moved = abs(step - hi_) > tol * hi_
+    active[i] = moved
+    if moved:
+        h[i] = step
+    return moved
 
 
 @particle_loop
