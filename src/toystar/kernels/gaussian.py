@@ -28,35 +28,35 @@ def sigma(dim):
 
 # exp(-t) without a library call, so that the loops vectorise (a call to
 # exp does not): t = n / EXP_STEPS + r with 0 <= r < 1 / EXP_STEPS, exp(-n /
-# EXP_STEPS) from a table and exp(-r) from its Taylor series to degree 10
-# (truncation error (1/8)^11 / 11! = 2e-18). r is exact (Sterbenz), so the
-# error is the table's and Horner's rounding: at most 2.7e-16 relative to
-# numpy's exp over 0 <= t < 64 (tests/test_kernels.py). Beyond t = EXP_T_MAX
-# (q = 8) f is 0; exp(-64) = 1.6e-28 is below any sum's resolution.
-EXP_STEPS = 8
+# EXP_STEPS) from a table (2049 entries, 16 KB) and exp(-r) from its Taylor
+# series to degree 7 (truncation error (1/32)^8 / 8! = 2.2e-17), evaluated
+# by Estrin's scheme: four multiply-add levels deep instead of Horner's
+# seven (the pair-once rows are scalar, and an exp's latency is most of a
+# pair's: the cut Gaussian's 2D step at N = 1e6, 2 threads, 0.51 -> 0.44 s
+# on this project's 2-core AMD EPYC VM). r is exact (Sterbenz), so the error is the table's
+# and the polynomial's rounding: at most 3.3e-16 relative to numpy's exp over
+# 0 <= t < 64 (tests/test_kernels.py). Beyond t = EXP_T_MAX (q = 8) f is 0;
+# exp(-64) = 1.6e-28 is below any sum's resolution.
+EXP_STEPS = 32
 EXP_T_MAX = 64.0
 EXP_TABLE = np.exp(-np.arange(int(EXP_T_MAX) * EXP_STEPS + 1) / EXP_STEPS)
 
 
 @inline
 def exp_neg(t):
-    """exp(-t) for t >= 0, to 2.7e-16 relative (0 for t >= ``EXP_T_MAX``):
-    a table lookup and a degree-10 polynomial, branch-free. A NaN gives NaN
+    """exp(-t) for t >= 0, to 3.3e-16 relative (0 for t >= ``EXP_T_MAX``):
+    a table lookup and a degree-7 polynomial, branch-free. A NaN gives NaN
     (and reads the table at a valid index)."""
     tt = t if t < EXP_T_MAX else EXP_T_MAX  # (NaN compares false: the last entry)
     n = int(tt * EXP_STEPS)
     r = tt - n * (1.0 / EXP_STEPS)
-    p = 1.0 / 3628800.0
-    p = p * r - 1.0 / 362880.0
-    p = p * r + 1.0 / 40320.0
-    p = p * r - 1.0 / 5040.0
-    p = p * r + 1.0 / 720.0
-    p = p * r - 1.0 / 120.0
-    p = p * r + 1.0 / 24.0
-    p = p * r - 1.0 / 6.0
-    p = p * r + 0.5
-    p = p * r - 1.0
-    p = p * r + 1.0
+    r2 = r * r
+    # sum_k (-r)^k / k!, k = 0 .. 7, as (p01 + p23 r^2) + (p45 + p67 r^2) r^4
+    p01 = 1.0 - r
+    p23 = 0.5 - r * (1.0 / 6.0)
+    p45 = 1.0 / 24.0 - r * (1.0 / 120.0)
+    p67 = 1.0 / 720.0 - r * (1.0 / 5040.0)
+    p = (p01 + p23 * r2) + (p45 + p67 * r2) * (r2 * r2)
     e = EXP_TABLE[n] * p
     if t < EXP_T_MAX:
         return e
