@@ -461,18 +461,21 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
     terms of both particles (W(r, h_i) for i, W(r, h_j) for j), each side's
     kernel cut at ``cutoff`` times its own h (a compact kernel vanishes
     there by itself; a cut Gaussian's shapes are set to 0 past it, without a
-    branch). One h for all: every candidate is summed (the loop
-    vectorises); per-particle h: the partners of :func:`_partners` within
+    branch). A compact kernel with one h for all: every candidate is summed
+    (cheap pair terms, past the support zeros); per-particle h, or the cut
+    Gaussian (whose exp is most of a pair's cost, and two candidates in
+    three lie past the cut: 2D step 0.44 -> 0.34 s at N = 1e6): the
+    partners of :func:`_partners` within
     ``grow2`` times the squared radius, which are kept in ``plist`` (N, K)
     and their number in ``pcount`` (N,) (more than K: not kept) when
     ``pcount`` is not empty (:meth:`toystar.sph.build.Traversal.keep_partners`).
     The partners past the radius add zeros (each side's kernel vanishes or
     is cut past its own radius)."""
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint32)
+    buf = np.empty(0 if UNIFORM_H and COMPACT else 256, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
-        if not UNIFORM_H:
+        if not (UNIFORM_H and COMPACT):
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
                 buf = np.empty(2 * room, dtype=np.uint32)
@@ -489,7 +492,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                 spans = ((i + 1, end), s1, s2, s3, s4)
             else:  # (one cell on axis 0: the rows a + 1 are empty)
                 spans = ((i + 1, end), s1)
-            if UNIFORM_H:
+            if UNIFORM_H and COMPACT:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
                         s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
@@ -585,16 +588,16 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     :func:`_cell_spans`): the scheme's force terms, the pair acceleration added to i and,
     with m_i for m_j, taken from j; each side's kernel gradient cut at
     ``cutoff`` times its own h (see :func:`_density_row`). r = 0 (a coincident particle) has dx = 0
-    and f'(0) = 0; the max() only avoids 0 / 0. Per-particle h: the
-    partners the density loop kept (``plist``, ``pcount``: a superset, see
+    and f'(0) = 0; the max() only avoids 0 / 0. Per-particle h or the cut
+    Gaussian (see :func:`_density_row`): the partners the density loop kept (``plist``, ``pcount``: a superset, see
     :func:`_density_row`) in the cells c with ``ok[c]``, else those of
     :func:`_partners`."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H else 256, dtype=np.uint32)
+    buf = np.empty(0 if UNIFORM_H and COMPACT else 256, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
-        if not UNIFORM_H:
+        if not (UNIFORM_H and COMPACT):
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
                 buf = np.empty(2 * room, dtype=np.uint32)
@@ -615,7 +618,7 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                 spans = ((i + 1, end), s1, s2, s3, s4)
             else:  # (one cell on axis 0: the rows a + 1 are empty)
                 spans = ((i + 1, end), s1)
-            if UNIFORM_H:
+            if UNIFORM_H and COMPACT:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
                         s, sx, sy, sz = _force_pair(
