@@ -96,6 +96,58 @@ def test_pair_once_loops_equal_oracle(name, dim, n, varying_h, rng):
     assert np.abs((mp * acc).sum(0)).max() < 1e-14 * (mp * np.abs(acc)).sum()
 
 
+MASK_CASES = [("gaussian", 2, "report"), ("gaussian", 3, "report"), ("cubic", 3, "standard")]
+
+
+@pytest.mark.parametrize("name,dim,scheme", MASK_CASES)
+def test_one_h_force_loop_reads_the_density_loops_partner_masks(name, dim, scheme, rng, monkeypatch):
+    # one h where the rows find partners (the cut Gaussian; the standard
+    # scheme, whose pair terms are too costly to sum over every candidate):
+    # the density loop marks each particle's partners among its candidates
+    # (toystar.sph.build.Traversal._keep_masks) and the force loop decodes
+    # them instead of searching: the same pairs in the same order, so the
+    # same accelerations to the bit; and the marks are the pairs within the
+    # radius, counted independently here
+    from toystar.sph.build import Traversal
+
+    n = 2000
+    radius = KERNELS[name].support or 3.0
+    pos, m, h = _random_particles(rng, n, dim, False, h0=0.15 * (300 / n) ** (1 / dim))
+    vel = rng.normal(0.0, 0.5, (n, 3)) - 0.8 * pos
+    vel[:, dim:] = 0.0
+    params = {"vel": vel, "u": np.ones(n), "alpha_i": np.ones(n), "eos": "adiabatic", "gamma": 5 / 3, "alpha": 1.0}
+    params["beta"] = 2.0
+
+    def evaluate():
+        if scheme == "report":
+            perm, rho, _, acc = sph.evaluate(pos, m, h, name, dim, pair_once=True)
+            return perm, rho, acc, acc
+        perm, p = sph.evaluate(pos, m, h, name, dim, pair_once=True, scheme="standard", standard=params)
+        return perm, p.rho, p.acc, np.c_[p.du, p.vsig]
+
+    seen = []
+    kept = Traversal._partners_kept
+
+    def spy(self):
+        masks, moff, ok = kept(self)
+        seen.append((masks, moff))
+        return masks, moff, ok
+
+    monkeypatch.setattr(Traversal, "_partners_kept", spy)
+    marked_run = evaluate()
+    masks, moff = seen[-1]
+    assert masks.shape[0] == 1 and moff[-1] > 0
+    marked = int(np.unpackbits(masks[0, : moff[-1]].view(np.uint8)).sum())
+    d = pos[:, None, :dim] - pos[None, :, :dim]
+    within = (d**2).sum(-1) < (radius * h[0]) ** 2
+    assert marked == (within.sum() - n) // 2
+    monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
+    searched_run = evaluate()
+    assert seen[-1][0].shape[0] == 0  # (searched afresh)
+    for a, b in zip(marked_run, searched_run, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_pair_once_refuses_what_it_cannot_do(rng):
     pos, m, h = _random_particles(rng, 50, 2, True)
     with pytest.raises(ValueError, match="finite cutoff"):

@@ -257,6 +257,7 @@ class Simulation:
             self.scheme.forces(t, p, self._work, self.cfg, adaptive=True, dt=2.0 * lag)
         else:
             t = self._traversal(p, self.cell_size(p))
+            t.keep_partners(self._work)  # (a cut kernel's, for the force loop)
             if self.scheme_name == "standard":  # (2 lag: the time since the last evaluation)
                 self.scheme.accelerate(t, p, self._work, self.cfg, dt=2.0 * lag)
             else:

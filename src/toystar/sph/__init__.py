@@ -107,6 +107,7 @@ def evaluate(
         for key, default in (("viscosity_switch", "none"), ("balsara", False), ("conductivity", False)):
             setattr(params, key, getattr(params, key, default))
     work = SCHEMES[scheme].work_arrays(npart)
+    t.keep_partners(work)  # (as a run does: the cut kernel's masks, :meth:`Traversal.keep_partners`)
     SCHEMES[scheme].accelerate(t, p, work, params)
     if scheme == "standard":
         p.curl, p.balsara = work["curl"], work["balsara"]

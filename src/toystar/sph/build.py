@@ -145,6 +145,12 @@ class Loops:
     force_gather: object
     density_pairs: object
     force_pairs: object
+    #: the kernel vanishes at its support (else cut at the traversal's cutoff)
+    compact: bool = True
+    #: the pair-once rows sum every candidate (toystar.sph.traversal.SUM_ALL)
+    sum_all: bool = False
+    #: :func:`toystar.sph.traversal.mask_layout`
+    mask_layout: object = None
 
 
 @functools.cache
@@ -172,6 +178,7 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         "DIM": int(dim),
         "COMPACT": kernel.support is not None,
         "UNIFORM_H": bool(uniform_h),
+        "SUM_ALL": bool(uniform_h) and kernel.support is not None and getattr(scheme_module, "CHEAP_PAIRS", True),
         **{name: bool(value) for name, value in options},
     }
     # the scheme: its marked functions, compiled against each other
@@ -191,7 +198,10 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         trav_globals[name] = compiled[name]
     key = (scheme_name, kernel_name, int(dim), bool(uniform_h), tuple(options))
     top = ("density_gather", "density_subset", "force_gather", "density_pairs", "force_pairs")
-    return Loops(tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag) for k in top))
+    return Loops(
+        tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag) for k in top),
+        compact=consts["COMPACT"], sum_all=consts["SUM_ALL"], mask_layout=compiled["mask_layout"],
+    )  # fmt: skip
 
 
 #: LLVM's loop-vectoriser interleave count for the traversals of each
@@ -266,6 +276,7 @@ class Traversal:
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
         self._kept = None  # (plist, pcount, the h they were found with): keep_partners
+        self._masks = None  # (masks, cell offsets, filled): keep_partners with one h
 
     def with_h(self, h, changed=None):
         """The same grid and arrays with new smoothing lengths ``h`` (the
@@ -309,6 +320,9 @@ class Traversal:
         (:func:`toystar.neighbours.cells.clear_around_grown`), as it does
         for a particle with more than KEEP partners. ``store``: a dict whose
         arrays are reused from one evaluation to the next."""
+        if self.loops.uniform and self.pair_once and not self.loops.sum_all:
+            self._keep_masks(store)
+            return
         if self.loops.uniform or not self.pair_once or self.loops.dim not in self.KEEP:
             return
         n, k = len(self.x), self.KEEP[self.loops.dim]
@@ -317,9 +331,31 @@ class Traversal:
             store["pcount"] = np.empty(n, dtype=np.uint32)
         self._kept = (store["plist"], store["pcount"], self.h.copy())
 
+    def _keep_masks(self, store):
+        """One h where the rows find partners (the cut Gaussian, or the
+        standard scheme: not ``Loops.sum_all``): have the density sweep keep
+        each particle's partners as masks over its candidates (see
+        :func:`toystar.sph.traversal.mask_layout`), which the force loop
+        reads instead of searching (the search is half of the cut
+        Gaussian's force loop). ``store`` as in :meth:`keep_partners`; the
+        masks grow with the candidates, never shrink."""
+        cells = len(self.start) - 1
+        moff = store.get("moff")
+        if moff is None or moff.shape != (cells + 1,):
+            moff = store["moff"] = np.empty(cells + 1, dtype=np.uint32)
+        total = int(self.loops.mask_layout(self.start, self.nc, moff))
+        if total >= 2**32:  # (offsets are uint32: find the partners afresh)
+            return
+        masks = store.get("pmask")
+        if masks is None or masks.shape[1] < total:
+            masks = store["pmask"] = np.empty((1, total + total // 8 + 64), dtype=np.uint32)
+        self._masks = [masks, moff, False]
+
     def _partners_kept(self):
         """The kept partners for the force loop and the cells that may use
         them (:meth:`keep_partners`), or empty arrays where none were kept."""
+        if self._masks is not None:
+            return (*self._masks[:2], _NO_CELLS) if self._masks[2] else (*_NO_LIST, _NO_CELLS)
         if self._kept is None:
             return (*_NO_LIST, _NO_CELLS)
         plist, pcount, h_kept = self._kept
@@ -353,10 +389,14 @@ class Traversal:
         elif self.pair_once:
             plist, pcount = _NO_LIST if self._kept is None else self._kept[:2]
             grow2 = 1.0 if self._kept is None else self.KEEP_GROW**2
+            if self._masks is not None:
+                plist, pcount = self._masks[:2]
             lp.density_pairs(
                 self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D,
                 plist, pcount, grow2,
             )  # fmt: skip
+            if self._masks is not None:
+                self._masks[2] = True  # (filled: the force loop may read them)
             if len(self.large):
                 lp.density_subset(self.large, *args, self.reach, self.hcut, D)
         else:

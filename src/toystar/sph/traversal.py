@@ -61,6 +61,7 @@ compile the function twice.
 import math
 
 import numpy as np
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from .._numba import prange
 from ..neighbours.cells import SUBDIVISION, box, cell_of, grid_point, stencil
@@ -71,6 +72,11 @@ K = None
 DIM = 0
 COMPACT = False
 UNIFORM_H = False
+#: one h, a compact kernel and a scheme with cheap pair terms
+#: (``CHEAP_PAIRS``): the pair-once rows sum every candidate (past the
+#: support zeros, in loops without a branch); else they find each
+#: particle's partners first
+SUM_ALL = False
 
 
 def _reach(hi, cutoff, cs, reach, hcut):
@@ -410,6 +416,84 @@ def _span_room(first, end, s1, s2, s3, s4):
     return total
 
 
+# One h, where the rows find partners (the cut Gaussian, or the standard
+# scheme: not SUM_ALL): the force loop takes the partners the density loop
+# found, as masks (one bit a candidate, 1 for a partner:
+# in 3D about 5 candidates a partner, so 13 bytes for each 20 partners, where
+# a list of uint32 would take 80). Each span of a particle's candidates
+# (:func:`_cell_spans`) starts a new 32-bit word; all particles of a cell get
+# the words of its first (whose own-row span is the longest), from the
+# cell's offset in ``moff`` (:func:`mask_layout`). Decoded in order, the
+# masks give the partners in the order the search found them: results are
+# identical to the bit.
+
+
+def _words(n):
+    """32-bit words for ``n`` >= 0 bits."""
+    return (n + 31) // 32
+
+
+def _mask_words(l0, s1, s2, s3, s4):
+    """Mask words of a particle of a cell whose own-row span holds ``l0``
+    candidates at most, and whose forward spans are ``s1`` .. ``s4``."""
+    total = _words(l0)
+    for j0, j1 in (s1, s2, s3, s4):
+        total += _words(max(j1 - j0, 0))
+    return total
+
+
+def mask_layout(start, nc, moff):
+    """The first mask word of each cell's particles into ``moff``
+    (cells + 1,): cell after cell in their order, each with
+    :func:`_mask_words` per particle. Returns the words in all."""
+    total = 0
+    for a in range(nc[0]):
+        for b in range(nc[1]):
+            row = (a * nc[1] + b) * nc[2]
+            for c in range(nc[2]):
+                moff[row + c] = total
+                end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+                first = start[row + c]
+                total += (start[row + c + 1] - first) * _mask_words(end - first - 1, s1, s2, s3, s4)
+    moff[moff.shape[0] - 1] = total
+    return total
+
+
+def _dist2(xi, yi, zi, x, y, z, j):
+    """r_ij^2 over the first ``DIM`` components (the candidate searches)."""
+    dx = xi - x[j]
+    dy = yi - y[j] if DIM >= 2 else 0.0
+    dz = zi - z[j] if DIM == 3 else 0.0
+    return dx * dx + dy * dy + dz * dz
+
+
+def _partners_masked(xi, yi, zi, rci2, x, y, z, spans, buf, mask, w, l0):
+    """:func:`_partners` with one h, also writing the particle's masks from
+    word ``w`` on (``l0`` as in :func:`_mask_words`): branch-free, each
+    candidate's bit added to a word in a register, which is stored at every
+    candidate (the last store of a word holds all its bits)."""
+    count = np.uint64(0)
+    first = True
+    for j0, j1 in spans:
+        word = np.uint64(0)
+        for j in range(np.uint64(j0), np.uint64(j1)):
+            r2 = _dist2(xi, yi, zi, x, y, z, j)
+            buf[count] = j
+            flag = np.uint64(1) if r2 < rci2 else np.uint64(0)
+            count += flag
+            c = j - np.uint64(j0)
+            word |= flag << (c & np.uint64(31))
+            mask[w + np.int64(c >> np.uint64(5))] = word
+            word = np.uint64(0) if (c & np.uint64(31)) == np.uint64(31) else word
+        n = max(j1 - j0, 0)
+        nw = _words(l0 if first else n)
+        for q in range(_words(n), nw):  # (the own-row span's words past this particle's)
+            mask[w + q] = 0
+        w += nw
+        first = False
+    return count
+
+
 def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2):
     """Per-particle h: the candidates j of ``spans`` with
     r_ij^2 < ``grow2`` (cutoff max(h_i, h_j))^2, into ``buf`` (room for all,
@@ -422,10 +506,7 @@ def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2):
     count = np.uint64(0)
     for j0, j1 in spans:
         for j in range(np.uint64(j0), np.uint64(j1)):
-            dx = xi - x[j]
-            dy = yi - y[j] if DIM >= 2 else 0.0
-            dz = zi - z[j] if DIM == 3 else 0.0
-            r2 = dx * dx + dy * dy + dz * dz
+            r2 = _dist2(xi, yi, zi, x, y, z, j)
             buf[count] = j
             count += np.uint64(1) if r2 < grow2 * max(rci2, (cutoff * h[j]) ** 2) else np.uint64(0)
     return count
@@ -461,21 +542,26 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
     terms of both particles (W(r, h_i) for i, W(r, h_j) for j), each side's
     kernel cut at ``cutoff`` times its own h (a compact kernel vanishes
     there by itself; a cut Gaussian's shapes are set to 0 past it, without a
-    branch). A compact kernel with one h for all: every candidate is summed
-    (cheap pair terms, past the support zeros); per-particle h, or the cut
-    Gaussian (whose exp is most of a pair's cost, and two candidates in
-    three lie past the cut: 2D step 0.44 -> 0.34 s at N = 1e6): the
-    partners of :func:`_partners` within
+    branch). A compact kernel with one h for all and a scheme with cheap
+    pair terms (``SUM_ALL``): every candidate is summed (past the support
+    zeros); per-particle h, the standard scheme, or the cut Gaussian
+    (whose exp is most of a pair's cost, and two candidates in three lie
+    past the cut: 2D step 0.44 -> 0.34 s at N = 1e6): the partners of
+    :func:`_partners` within
     ``grow2`` times the squared radius, which are kept in ``plist`` (N, K)
     and their number in ``pcount`` (N,) (more than K: not kept) when
     ``pcount`` is not empty (:meth:`toystar.sph.build.Traversal.keep_partners`).
+    With one h (and so not ``SUM_ALL``: the cut Gaussian, or the standard
+    scheme) the same two arrays carry the partners as masks instead
+    (``plist`` (1, words), ``pcount`` the cells' first words: see
+    :func:`mask_layout`).
     The partners past the radius add zeros (each side's kernel vanishes or
     is cut past its own radius)."""
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H and COMPACT else 256, dtype=np.uint32)
+    buf = np.empty(0 if SUM_ALL else 256, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
-        if not (UNIFORM_H and COMPACT):
+        if not SUM_ALL:
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
                 buf = np.empty(2 * room, dtype=np.uint32)
@@ -492,16 +578,22 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                 spans = ((i + 1, end), s1, s2, s3, s4)
             else:  # (one cell on axis 0: the rows a + 1 are empty)
                 spans = ((i + 1, end), s1)
-            if UNIFORM_H and COMPACT:
+            if SUM_ALL:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
                         s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
             else:
-                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2)
+                if UNIFORM_H and pcount.shape[0] > 0:  # and the masks (see mask_layout)
+                    first = start[row + c]
+                    l0 = end - first - 1
+                    w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
+                    count = _partners_masked(xi, yi, zi, rci2, x, y, z, spans, buf, plist[0], w, l0)
+                else:
+                    count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2)
                 for k in range(count):
                     j = np.uint64(buf[k])
                     s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
-                if pcount.shape[0] > 0:
+                if not UNIFORM_H and pcount.shape[0] > 0:
                     if count <= plist.shape[1]:
                         for k in range(count):
                             plist[i, k] = buf[k]
@@ -591,13 +683,14 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     and f'(0) = 0; the max() only avoids 0 / 0. Per-particle h or the cut
     Gaussian (see :func:`_density_row`): the partners the density loop kept (``plist``, ``pcount``: a superset, see
     :func:`_density_row`) in the cells c with ``ok[c]``, else those of
-    :func:`_partners`."""
+    :func:`_partners`; one h (not ``SUM_ALL``): those of the density loop's
+    masks (:func:`mask_layout`), found by the set bits in order."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if UNIFORM_H and COMPACT else 256, dtype=np.uint32)
+    buf = np.empty(0 if SUM_ALL else 256, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
-        if not (UNIFORM_H and COMPACT):
+        if not SUM_ALL:
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
                 buf = np.empty(2 * room, dtype=np.uint32)
@@ -618,13 +711,30 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                 spans = ((i + 1, end), s1, s2, s3, s4)
             else:  # (one cell on axis 0: the rows a + 1 are empty)
                 spans = ((i + 1, end), s1)
-            if UNIFORM_H and COMPACT:
+            if SUM_ALL:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
                         s, sx, sy, sz = _force_pair(
                             s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
                             x, y, z, m, h, inv_h, F, ax, ay, az,
                         )  # fmt: skip
+            elif UNIFORM_H and pcount.shape[0] > 0:  # the density loop's masks (see mask_layout)
+                first = start[row + c]
+                l0 = end - first - 1
+                w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
+                head = True
+                for j0, j1 in spans:
+                    for q in range(_words(max(j1 - j0, 0))):
+                        word = np.uint64(plist[0, w + q])
+                        while word != np.uint64(0):
+                            j = np.uint64(j0 + 32 * q) + trailing_zeros(word)
+                            s, sx, sy, sz = _force_pair(
+                                s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
+                                x, y, z, m, h, inv_h, F, ax, ay, az,
+                            )  # fmt: skip
+                            word &= word - np.uint64(1)
+                    w += _words(l0 if head else max(j1 - j0, 0))
+                    head = False
             else:
                 if pcount.shape[0] > 0 and ok[row + c] and pcount[i] <= plist.shape[1]:
                     count = np.uint64(pcount[i])
@@ -655,7 +765,8 @@ def force_pairs(
     LLVM vectorises the stores); with ``copy`` they are work space copied
     into ``acc`` (N, 3) at the end, else they are the columns of ``acc``.
     ``plist``, ``pcount``, ``ok``: the density loop's partners and the cells
-    that take them (:func:`_force_row`; empty: none)."""
+    that take them (:func:`_force_row`; empty: none); with one h (not
+    ``SUM_ALL``) the density loop's masks (:func:`mask_layout`; ``ok`` unused)."""
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
@@ -708,6 +819,11 @@ TEMPLATES = {
     "_row_span": "inline",
     "_cell_spans": "inline",
     "_span_room": "inline",
+    "_words": "inline",
+    "_mask_words": "inline",
+    "mask_layout": "serial",
+    "_dist2": "inline",
+    "_partners_masked": "inline",
     "_partners": "inline",
     "_density_pair": "inline",
     "_density_row": "row_sum",

@@ -25,6 +25,9 @@ from ..build import interaction
 K = None
 DIM = 0
 UNIFORM_H = False
+#: with one h and a compact kernel the pair-once rows sum every candidate
+#: (toystar.sph.traversal.SUM_ALL): these pair terms are a few operations
+CHEAP_PAIRS = True
 
 
 # ---- density loop: eq. (11) -------------------------------------------------

@@ -74,6 +74,11 @@ from ..build import interaction, particle_loop
 K = None
 DIM = 0
 UNIFORM_H = False
+#: the pair terms are cheap enough to sum for every candidate with one h
+#: (toystar.sph.traversal.SUM_ALL): no, the viscosity, energy and div v
+#: terms make the partner search pay (disc2d-full with a fixed h: see
+#: benchmarks/RESULTS.md, session 11)
+CHEAP_PAIRS = False
 #: compile-time switches (toystar.sph.build.build's ``options``)
 OPTIONS = ("CONDUCTIVITY",)
 #: the artificial conductivity's terms are compiled in
