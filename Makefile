@@ -4,6 +4,9 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# pytest-xdist workers for make test: the suite's time is mostly numba compiling
+# the loops on a cold cache, one core each (0: no workers, all in one process)
+TEST_WORKERS ?= 2
 
 .PHONY: reproduce test bench validate lint clean
 
@@ -19,7 +22,7 @@ reproduce: $(STAMP)
 	$(BIN)/toystar study seed --out outputs/seed --overwrite
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 bench: $(STAMP)
 	$(BIN)/toystar bench

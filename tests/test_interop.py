@@ -8,6 +8,9 @@ import pytest
 
 import toystar
 
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("interop")
+
 RUN = {
     "dim": 3,
     "kernel": "cubic",

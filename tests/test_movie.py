@@ -10,6 +10,9 @@ from toystar.cli import main
 from toystar.io.output import snapshot_paths
 from toystar.plotting import movie
 
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("movie")
+
 RUN = """
 dim = {dim}
 smoothing_length = "adaptive"

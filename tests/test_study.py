@@ -11,6 +11,9 @@ from toystar.io.output import snapshot_paths
 from toystar.io.snapshot import read_snapshot
 from toystar.study import run_study
 
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("study")
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

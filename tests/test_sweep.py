@@ -17,6 +17,9 @@ import pytest
 from toystar.io.output import snapshot_paths
 from toystar.sweep import SweepError, load_sweep, run_sweep
 
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("sweep")
+
 BASE = """
 dim = 2
 smoothing_length = "adaptive"
