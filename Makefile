@@ -22,7 +22,7 @@ reproduce: $(STAMP)
 	$(BIN)/toystar study seed --out outputs/seed --overwrite
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15
 
 bench: $(STAMP)
 	$(BIN)/toystar bench

@@ -276,3 +276,24 @@ def test_drift_finds_the_bounds_the_sort_would(dim, rng):
     assert got == position_bounds(pos, dim)
     lo, hi = pos.min(0), pos.max(0)
     assert got == tuple(lo) + tuple(hi)
+
+
+def test_automatic_threads_give_each_thread_its_share_of_particles():
+    # threads = 0: all cores, but at least PARTICLES_PER_THREAD particles a
+    # thread (a small run on one); an explicit count is kept at any size
+    import numba
+
+    from toystar import _numba
+
+    top, per = numba.config.NUMBA_NUM_THREADS, _numba.PARTICLES_PER_THREAD
+    before = numba.get_num_threads()
+    try:
+        assert _numba.set_threads(0, particles=2 * per - 1) == 1
+        assert _numba.set_threads(0, particles=10 * top * per) == top
+        assert _numba.set_threads(0, particles=2 * per) == min(2, top)
+        assert _numba.set_threads(0) == top
+        assert _numba.set_threads(top, particles=10) == top
+        sim = Simulation(make_config(threads=0))
+        assert sim.p.n < per and sim.threads == 1 == numba.get_num_threads()
+    finally:
+        numba.set_num_threads(before)

@@ -53,12 +53,29 @@ NOALIAS = _noalias_option()
 MAX_THREADS = None
 
 
-def set_threads(n: int) -> int:
-    """Set the number of threads of the parallel loops; 0 means all cores
-    (or :data:`MAX_THREADS`, when set).
+#: particles a thread takes at least when the run picks its own thread count
+#: (``threads = 0``). Below 2 x this the loops run on one thread: a step of
+#: a small run is a few short parallel regions, each closed by a barrier
+#: that waits on every thread. On an idle 2-core machine two threads gain
+#: nothing at 100-300 particles and 1.0-1.2x at 1000 (``toystar bench``,
+#: RESULTS.md); on a busy one (another process computing on both cores) a
+#: 200-particle run was 10x slower on two threads than on one.
+PARTICLES_PER_THREAD = 1000
+
+
+def set_threads(n: int, particles: int | None = None) -> int:
+    """Set the number of threads of the parallel loops; 0 means automatic:
+    all cores (or :data:`MAX_THREADS`, when set), but no more than one
+    thread per :data:`PARTICLES_PER_THREAD` of ``particles`` (when given).
 
     Returns the number of threads in use.
     """
     top = numba.config.NUMBA_NUM_THREADS if MAX_THREADS is None else min(MAX_THREADS, numba.config.NUMBA_NUM_THREADS)
-    numba.set_num_threads(min(int(n), top) if n and n > 0 else top)
+    if n and n > 0:
+        want = min(int(n), top)
+    elif particles is not None:
+        want = max(1, min(top, int(particles) // PARTICLES_PER_THREAD))
+    else:
+        want = top
+    numba.set_num_threads(want)
     return numba.get_num_threads()

@@ -239,7 +239,10 @@ class RunConfig(BaseModel):
     )
     threads: Annotated[int, Field(ge=0)] = Field(
         0,
-        description=("threads of the compiled loops, 0 = all cores; results are identical at any count"),
+        description=(
+            "threads of the compiled loops, 0 = automatic (all cores, but one per 1000 particles at most);"
+            " results are identical at any count"
+        ),
     )
     allow_overlap: bool = Field(
         False,

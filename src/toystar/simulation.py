@@ -91,7 +91,6 @@ class Simulation:
         self.h = float(particles.h.min()) if (particles is not None and from_file) else cfg.resolved_h()
         self.gravity = cfg.resolved_gravity()
         self.integrator, self.order = INTEGRATORS[cfg.integrator]
-        self.threads = set_threads(cfg.threads)
         # interaction radius in units of h, and the cell side
         if cfg.kernel == "gaussian":
             self.cutoff = math.inf if cfg.neighbours == "all_pairs" else cfg.gaussian_cutoff
@@ -108,6 +107,7 @@ class Simulation:
                 # start from each body's mean density: h = eta (V / N)^(1/d)
                 start_h = [cfg.eta * cfg.body_spacing(b) for b in cfg.body]
                 self.p.h[:] = np.asarray(start_h)[self.p.body]
+        self.threads = set_threads(cfg.threads, particles=self.p.n)
         self.p.pos = as_component_array(self.p.pos)  # the loops read the rows of pos.T
         self.p.dim = self.dim  # (the passes over vectors skip the zero components)
         self.p.bounds = None
