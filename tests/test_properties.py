@@ -51,16 +51,19 @@ def test_kernel_derivative_consistency(name, dim, q):
 
 @settings(max_examples=30, deadline=None)
 @given(
-    # antisymmetry is the traversal's (kernel-independent) doing; two kernels
-    # keep the compilations this test triggers few
-    name=st.sampled_from(["cubic", "gaussian"]),
-    dim=dims,
+    # antisymmetry is the traversal's (kernel-independent) doing: the cubic
+    # (compact) in every dimension and the cut Gaussian in 2D and 3D cover
+    # both kinds of loop; each (kernel, dim) compiles its own loops on a
+    # fresh clone (10-20 s each), and the Gaussian's 1D loops served this
+    # test alone
+    case=st.sampled_from([("cubic", 1), ("cubic", 2), ("cubic", 3), ("gaussian", 2), ("gaussian", 3)]),
     n=st.integers(2, 60),
     seed=st.integers(0, 2**32 - 1),
     spread=st.floats(0.05, 3.0),
     varying=st.booleans(),
 )
-def test_pair_forces_are_antisymmetric(name, dim, n, seed, spread, varying):
+def test_pair_forces_are_antisymmetric(case, n, seed, spread, varying):
+    name, dim = case
     # sum_i m_i a_i = 0: each pair's forces are equal and opposite
     rng = np.random.default_rng(seed)
     pos = np.zeros((n, 3))
