@@ -297,3 +297,37 @@ def test_automatic_threads_give_each_thread_its_share_of_particles():
         assert sim.p.n < per and sim.threads == 1 == numba.get_num_threads()
     finally:
         numba.set_num_threads(before)
+
+
+def test_each_simulation_steps_on_its_own_threads():
+    # numba's thread count is one setting for the calling Python thread: a
+    # second Simulation (made after the first) must not leave the first one
+    # stepping on the second's threads, nor must another Python thread
+    import threading
+
+    import numba
+
+    top = numba.config.NUMBA_NUM_THREADS
+    if top < 2:
+        pytest.skip("needs numba with two threads or more")
+    before = numba.get_num_threads()
+    try:
+        one = Simulation(make_config(threads=1))
+        two = Simulation(make_config(threads=2))
+        assert (one.threads, two.threads) == (1, 2) and numba.get_num_threads() == 2
+        one.step()
+        assert numba.get_num_threads() == 1
+        two.step()
+        assert numba.get_num_threads() == 2
+        seen = []
+
+        def other():  # a new Python thread starts with numba's default count
+            one.step()
+            seen.append(numba.get_num_threads())
+
+        worker = threading.Thread(target=other)
+        worker.start()
+        worker.join()
+        assert seen == [1]
+    finally:
+        numba.set_num_threads(before)

@@ -12,6 +12,7 @@ and one step is the chosen integrator around it. Outputs are handed to an
 import math
 import time as _time
 
+import numba
 import numpy as np
 
 from . import eos, warm
@@ -430,7 +431,12 @@ class Simulation:
         )
 
     def step(self, dt=None):
-        """Advance one time step: the fixed dt, or ``dt`` (a time-bounded run)."""
+        """Advance one time step: the fixed dt, or ``dt`` (a time-bounded run),
+        on this run's :attr:`threads` (numba's thread count belongs to the
+        calling Python thread: another Simulation made since this one, or
+        another Python thread stepping it, may have left a different one)."""
+        if numba.get_num_threads() != self.threads:
+            numba.set_num_threads(self.threads)
         if dt is None:
             self.integrator(self.p, self.cfg.dt, self.accelerate)
             self.time = (self.step_number + 1) * self.cfg.dt
