@@ -13,14 +13,17 @@ The two run one after the other, ``--rounds`` times (the machines are
 shared and noisy: alternate and take the best): the C step's median
 ``t_total`` of 10 timed steps, and ``toystar bench --case disc2d`` at the
 same N and thread count. Prints one JSON line per run and the ratio
-toystar / C of the best of each, and writes them to
-``benchmarks/results/yardstick.json``.
+toystar / C of the best of each (``ratio``), with the ratio of each round
+(toystar's run against the C run just before it) and their median
+(``median_round_ratio``), which a host whose speed drifts between rounds
+sways less; writes them to ``benchmarks/results/yardstick.json``.
 """
 
 import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -95,6 +98,9 @@ def main(argv=None):
     best = {impl: min(r["seconds_per_step"] for r in rows if r["impl"] == impl) for impl in ("c", "toystar")}
     summary = {"n": n, "threads": args.threads, "best_c": best["c"], "best_toystar": best["toystar"]}
     summary["ratio"] = best["toystar"] / best["c"]
+    per_round = {(r["round"], r["impl"]): r["seconds_per_step"] for r in rows}
+    summary["round_ratios"] = [per_round[k, "toystar"] / per_round[k, "c"] for k in range(args.rounds)]
+    summary["median_round_ratio"] = statistics.median(summary["round_ratios"])
     print(json.dumps(summary))
     out = HERE / "results" / "yardstick.json"
     out.parent.mkdir(exist_ok=True)
