@@ -512,11 +512,19 @@ def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2):
     return count
 
 
-def _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D):
-    """The density terms of pair (i, j), both sides (:func:`_density_row`)."""
-    dx = xi - x[j]
-    dy = yi - y[j] if DIM >= 2 else 0.0
-    dz = zi - z[j] if DIM == 3 else 0.0
+def _density_shapes(xi, yi, zi, inv_hi, rci2, cutoff, xj, yj, zj, hj, inv_hj):
+    """The pair (i, j) of :func:`_density_row`: (dx, dy, dz, r, fi, dfi, fj,
+    dfj), the separation and each side's kernel shapes.
+
+    The scheme's pair terms are called from the row itself, not from here:
+    with them inside this inlined function, LLVM's loop vectoriser (numba
+    0.68) refused the rows that sum every candidate ("value that could not
+    be identified as reduction is used outside the loop") and they ran one
+    pair at a time; called from the row, they vectorise (2D disc at 1e6, 2
+    threads: density and force loops about 5% faster, RESULTS.md)."""
+    dx = xi - xj
+    dy = yi - yj if DIM >= 2 else 0.0
+    dz = zi - zj if DIM == 3 else 0.0
     r2 = dx * dx + dy * dy + dz * dz
     r = math.sqrt(r2)
     qi = r * inv_hi
@@ -526,15 +534,15 @@ def _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m,
         fi = fi if r2 < rci2 else 0.0
         dfi = dfi if r2 < rci2 else 0.0
     if UNIFORM_H:
-        return S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fi, dfi, D)
-    rcj2 = (cutoff * h[j]) ** 2
-    qj = r * inv_h[j]
+        return dx, dy, dz, r, fi, dfi, fi, dfi
+    rcj2 = (cutoff * hj) ** 2
+    qj = r * inv_hj
     fj = K.f(qj, DIM)
     dfj = K.df(qj, DIM)
     if not COMPACT:
         fj = fj if r2 < rcj2 else 0.0
         dfj = dfj if r2 < rcj2 else 0.0
-    return S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
+    return dx, dy, dz, r, fi, dfi, fj, dfj
 
 
 def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount, grow2):
@@ -581,7 +589,10 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
             if SUM_ALL:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
-                        s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
+                        dx, dy, dz, r, fi, dfi, fj, dfj = _density_shapes(
+                            xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                        )
+                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             else:
                 if UNIFORM_H and pcount.shape[0] > 0:  # and the masks (see mask_layout)
                     first = start[row + c]
@@ -592,7 +603,10 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                     count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2)
                 for k in range(count):
                     j = np.uint64(buf[k])
-                    s = _density_pair(s, ci, i, j, xi, yi, zi, mi, inv_hi, rci2, cutoff, x, y, z, m, h, inv_h, D)
+                    dx, dy, dz, r, fi, dfi, fj, dfj = _density_shapes(
+                        xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                    )
+                    s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
                 if not UNIFORM_H and pcount.shape[0] > 0:
                     if count <= plist.shape[1]:
                         for k in range(count):
@@ -639,15 +653,13 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, gro
         S.density_finish(i, h[i], D)
 
 
-def _force_pair(
-    s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff, x, y, z, m, h, inv_h, F, ax, ay, az
-):
-    """The force terms of pair (i, j), both sides (:func:`_force_row`):
-    j's added to it, i's returned with i's pair acceleration (sx, sy, sz)."""
+def _force_shapes(xi, yi, zi, inv_hi, norm_i, rci2, cutoff, xj, yj, zj, hj, inv_hj):
+    """The pair (i, j) of :func:`_force_row`: (dx, dy, dz, r, inv_r, fi, fj),
+    the separation and each side's dW/dr / r (see :func:`_density_shapes`)."""
     sig = K.sigma(DIM)
-    dx = xi - x[j]
-    dy = yi - y[j] if DIM >= 2 else 0.0
-    dz = zi - z[j] if DIM == 3 else 0.0
+    dx = xi - xj
+    dy = yi - yj if DIM >= 2 else 0.0
+    dz = zi - zj if DIM == 3 else 0.0
     r2 = dx * dx + dy * dy + dz * dz
     r = math.sqrt(r2)
     inv_r = 1.0 / max(r, 1e-300)
@@ -655,14 +667,18 @@ def _force_pair(
     if not COMPACT:
         fi = fi if r2 < rci2 else 0.0
     if UNIFORM_H:
-        fj = fi
-    else:
-        inv_hj = inv_h[j]
-        fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
-        if not COMPACT:
-            fj = fj if r2 < (cutoff * h[j]) ** 2 else 0.0
-    g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
-    gi = m[j] * g
+        return dx, dy, dz, r, inv_r, fi, fi
+    fj = sig * inv_hj ** (DIM + 1) * K.df(r * inv_hj, DIM) * inv_r
+    if not COMPACT:
+        fj = fj if r2 < (cutoff * hj) ** 2 else 0.0
+    return dx, dy, dz, r, inv_r, fi, fj
+
+
+def _force_apply(g, mi, mj, dx, dy, dz, sx, sy, sz, j, ax, ay, az):
+    """Pair (i, j)'s central acceleration of coefficient ``g``
+    (:func:`_force_row`): m_i g (r_i - r_j) added to j's, and i's sums
+    (sx, sy, sz) less m_j g (r_i - r_j) returned."""
+    gi = mj * g
     gj = mi * g
     sx -= gi * dx
     ax[j] += gj * dx
@@ -672,7 +688,7 @@ def _force_pair(
     if DIM == 3:
         sz -= gi * dz
         az[j] += gj * dz
-    return s, sx, sy, sz
+    return sx, sy, sz
 
 
 def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az, plist, pcount, ok):
@@ -714,10 +730,11 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
             if SUM_ALL:
                 for j0, j1 in spans:
                     for j in range(np.uint64(j0), np.uint64(j1)):
-                        s, sx, sy, sz = _force_pair(
-                            s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
-                            x, y, z, m, h, inv_h, F, ax, ay, az,
-                        )  # fmt: skip
+                        dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
+                            xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                        )
+                        g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                        sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
             elif UNIFORM_H and pcount.shape[0] > 0:  # the density loop's masks (see mask_layout)
                 first = start[row + c]
                 l0 = end - first - 1
@@ -728,10 +745,11 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                         word = np.uint64(plist[0, w + q])
                         while word != np.uint64(0):
                             j = np.uint64(j0 + 32 * q) + trailing_zeros(word)
-                            s, sx, sy, sz = _force_pair(
-                                s, sx, sy, sz, ci, i, j, xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
-                                x, y, z, m, h, inv_h, F, ax, ay, az,
-                            )  # fmt: skip
+                            dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
+                                xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                            )
+                            g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                            sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
                             word &= word - np.uint64(1)
                     w += _words(l0 if head else max(j1 - j0, 0))
                     head = False
@@ -743,10 +761,12 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                     count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, 1.0)
                     src = buf
                 for k in range(count):
-                    s, sx, sy, sz = _force_pair(
-                        s, sx, sy, sz, ci, i, np.uint64(src[k]), xi, yi, zi, mi, inv_hi, norm_i, rci2, cutoff,
-                        x, y, z, m, h, inv_h, F, ax, ay, az,
-                    )  # fmt: skip
+                    j = np.uint64(src[k])
+                    dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
+                        xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                    )
+                    g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
+                    sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
             ax[i] += sx
             ay[i] += sy
             az[i] += sz
@@ -825,10 +845,11 @@ TEMPLATES = {
     "_dist2": "inline",
     "_partners_masked": "inline",
     "_partners": "inline",
-    "_density_pair": "inline",
+    "_density_shapes": "inline",
     "_density_row": "row_sum",
     "density_pairs": "parallel_sum",
-    "_force_pair": "inline",
+    "_force_shapes": "inline",
+    "_force_apply": "inline",
     "_force_row": "row_sum",
     "_force_extra": "serial_sum",
     "force_pairs": "parallel_sum",
