@@ -17,6 +17,14 @@ toystar / C of the best of each (``ratio``), with the ratio of each round
 (toystar's run against the C run just before it) and their median
 (``median_round_ratio``), which a host whose speed drifts between rounds
 sways less; writes them to ``benchmarks/results/yardstick.json``.
+
+``--paired W`` compares in ``W`` short windows instead: one toystar run is
+kept in this process, and each window runs the C step (1 warm-up and 3
+timed steps, about two seconds) and right after it 3 of toystar's steps,
+so the two numbers of a window are seconds apart, not the tens of seconds
+of a round (each round starts a process and builds a million particles).
+Prints each window's ratio toystar / C (``paired_ratios``) and their
+median (``median_paired_ratio``), into ``yardstick.json`` too.
 """
 
 import argparse
@@ -27,6 +35,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -43,9 +52,12 @@ def build(source: Path, work: Path) -> Path:
     return exe
 
 
-def run_c(exe: Path, ic: Path, n: int, threads: int) -> dict:
+def run_c(exe: Path, ic: Path, n: int, threads: int, warm: int = 3, timed: int = 10) -> dict:
+    """The C step in mode 3 (pair-once), ``warm`` steps then ``timed`` steps;
+    returns its JSON line (``t_total``: the median step)."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
-    out = subprocess.run([str(exe), str(ic), str(n), "3", "3", "10"], env=env, capture_output=True, text=True)
+    cmd = [str(exe), str(ic), str(n), "3", str(warm), str(timed)]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if out.returncode != 0:
         sys.exit(f"yardstick: the C step failed ({out.returncode}): {out.stderr.strip()}")
     line = [s for s in out.stdout.splitlines() if s.startswith("{")][-1]
@@ -59,12 +71,56 @@ def run_toystar(n: int, threads: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def toystar_stepper(n: int, threads: int):
+    """One ``disc2d`` run of ``toystar bench`` kept in this process (built
+    and stepped twice, so its loops are loaded); returns a function that
+    times k more steps and gives their median in seconds."""
+    from toystar.bench import case_config
+    from toystar.simulation import Simulation
+
+    sim = Simulation(case_config("disc2d", n, threads, "cubic"))
+    sim.advance()
+    sim.advance()
+
+    def steps(k: int) -> float:
+        times = []
+        for _ in range(k):
+            t = time.perf_counter()
+            sim.advance()
+            times.append(time.perf_counter() - t)
+        return statistics.median(times)
+
+    return steps
+
+
+def paired(exe: Path, ic: Path, n: int, threads: int, windows: int) -> dict:
+    """``windows`` windows of C (3 timed steps) then toystar (3 steps)."""
+    steps = toystar_stepper(n, threads)
+    rows = []
+    for k in range(windows):
+        c = run_c(exe, ic, n, threads, warm=1, timed=3)["t_total"]
+        t = steps(3)
+        rows.append({"window": k, "c": c, "toystar": t, "ratio": t / c})
+        print(json.dumps(rows[-1]), flush=True)
+    ratios = [r["ratio"] for r in rows]
+    return {
+        "n": n,
+        "threads": threads,
+        "paired_ratios": ratios,
+        "median_paired_ratio": statistics.median(ratios),
+        "best_c": min(r["c"] for r in rows),
+        "best_toystar": min(r["toystar"] for r in rows),
+        "windows": rows,
+    }
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--source", type=Path, default=os.environ.get("TOYSTAR_YARDSTICK"), help="the yardstick's folder")
     ap.add_argument("--n", type=float, default=1e6, help="particles (default 1e6)")
     ap.add_argument("--threads", type=int, default=2, help="threads of both (default 2)")
     ap.add_argument("--rounds", type=int, default=3, help="alternations of C and toystar (default 3)")
+    ap.add_argument("--paired", type=int, default=0, metavar="W", help="compare in W short windows instead of rounds")
     args = ap.parse_args(argv)
     if args.source is None:
         ap.error("name the yardstick's folder with --source DIR (or TOYSTAR_YARDSTICK)")
@@ -72,8 +128,11 @@ def main(argv=None):
     for name in ("sph.c", "make_ic.py"):
         if not (source / name).is_file():
             ap.error(f"--source {source}: no {name} there; the folder must hold the yardstick's sph.c and make_ic.py")
-    if args.n < 1000 or args.rounds < 1 or args.threads < 1:
-        ap.error(f"--n {args.n:g}, --threads {args.threads}, --rounds {args.rounds}: need n >= 1000 and >= 1 of each")
+    if args.n < 1000 or args.rounds < 1 or args.threads < 1 or args.paired < 0:
+        ap.error(
+            f"--n {args.n:g}, --threads {args.threads}, --rounds {args.rounds}, --paired {args.paired}:"
+            " need n >= 1000, threads and rounds >= 1, paired >= 0"
+        )
     n = int(args.n)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -81,6 +140,12 @@ def main(argv=None):
         exe = build(source, work)
         ic = work / "ic.bin"
         subprocess.run([sys.executable, str(source / "make_ic.py"), str(n), str(ic)], check=True)
+        if args.paired:
+            result = paired(exe, ic, n, args.threads, args.paired)
+            summary = {k: v for k, v in result.items() if k != "windows"}
+            print(json.dumps(summary))
+            write({"summary": summary, "windows": result["windows"]})
+            return
         for k in range(args.rounds):
             c = run_c(exe, ic, n, args.threads)
             rows.append({"round": k, "impl": "c", "seconds_per_step": c["t_total"], "peak_rss_mb": c["peak_rss_mb"]})
@@ -102,9 +167,13 @@ def main(argv=None):
     summary["round_ratios"] = [per_round[k, "toystar"] / per_round[k, "c"] for k in range(args.rounds)]
     summary["median_round_ratio"] = statistics.median(summary["round_ratios"])
     print(json.dumps(summary))
+    write({"summary": summary, "runs": rows})
+
+
+def write(result: dict) -> None:
     out = HERE / "results" / "yardstick.json"
     out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"summary": summary, "runs": rows}, indent=1) + "\n")
+    out.write_text(json.dumps(result, indent=1) + "\n")
 
 
 if __name__ == "__main__":
