@@ -1,7 +1,10 @@
 """Compiled density and acceleration equal the all-pairs numpy oracle to round-off."""
 
 import math
+import re
+import types
 
+import numba
 import numpy as np
 import pytest
 
@@ -181,3 +184,40 @@ def test_large_particles_equal_oracle(name, dim, pair_once, rng):
     np.testing.assert_allclose(acc[:, :dim], acc_o, rtol=0, atol=1e-12 * np.abs(acc_o).max())
     mp = m[perm][:, None]
     assert np.abs((mp * acc).sum(0)).max() < 1e-14 * (mp * np.abs(acc)).sum()
+
+
+@pytest.mark.skipif(
+    numba.config.DISABLE_JIT or numba.config.BOUNDSCHECK, reason="needs compiled code without bounds checks"
+)
+def test_report_rows_that_sum_every_candidate_are_vectorised():
+    """The 2D report rows (cubic, one h: the study's and the yardstick's
+    loops) compile to vector square roots. They compiled to scalar loops
+    while the scheme's pair terms were called from inside another inlined
+    helper (RESULTS.md, session 15); this copy of each row is compiled here,
+    outside numba's cache, for the argument types of a run's loops."""
+    from numba.core import types as nt
+
+    from toystar.bench import case_config
+    from toystar.simulation import Simulation
+    from toystar.sph.build import _FLAVOURS, _codegen
+
+    sim = Simulation(case_config("disc2d", 2000, 1, "cubic"))
+    sim.advance()
+    loops = sim.loops
+    assert loops.sum_all and loops.dim == 2
+    dp = loops.density_pairs.signatures[0]
+    fp = loops.force_pairs.signatures[0]
+    i64 = nt.int64
+    rows = {  # (each row's arguments, from its loop's: see traversal.density_pairs and force_pairs)
+        "_density_row": (*dp[:9], i64, i64, *dp[9:]),
+        "_force_row": (*fp[:8], fp[9], fp[11], i64, i64, *fp[14:18], *fp[20:23]),
+    }
+    found = {}
+    for name, sig in rows.items():
+        fn = loops.density_pairs.py_func.__globals__[name].py_func
+        copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+        probe = numba.njit(no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS["row_sum"])(copy)
+        with _codegen(2):
+            probe.compile(sig)
+        found[name] = sorted(set(re.findall(r"llvm\.sqrt\.v\d+f64", probe.inspect_llvm(sig))))
+    assert all(found.values()), f"vector square roots in each row's LLVM IR: {found}"
