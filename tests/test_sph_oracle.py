@@ -2,7 +2,6 @@
 
 import math
 import re
-import types
 
 import numba
 import numpy as np
@@ -199,7 +198,7 @@ def test_report_rows_that_sum_every_candidate_are_vectorised():
 
     from toystar.bench import case_config
     from toystar.simulation import Simulation
-    from toystar.sph.build import _FLAVOURS, _codegen
+    from toystar.sph.build import _codegen, _compile
 
     sim = Simulation(case_config("disc2d", 2000, 1, "cubic"))
     sim.advance()
@@ -215,8 +214,7 @@ def test_report_rows_that_sum_every_candidate_are_vectorised():
     found = {}
     for name, sig in rows.items():
         fn = loops.density_pairs.py_func.__globals__[name].py_func
-        copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
-        probe = numba.njit(no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS["row_sum"])(copy)
+        probe = _compile(fn, "row_sum", fn.__globals__, "probe", cache=False)
         with _codegen(2):
             probe.compile(sig)
         found[name] = sorted(set(re.findall(r"llvm\.sqrt\.v\d+f64", probe.inspect_llvm(sig))))

@@ -65,7 +65,12 @@ interaction = _mark("inline")
 particle_loop = _mark("parallel")
 
 
-def _compile(fn, flavour, globs, tag):
+def _compile(fn, flavour, globs, tag, cache=True):
+    """A copy of ``fn`` on the globals ``globs`` (one build's scheme,
+    kernel and switches), named ``fn``'s name and ``tag``, compiled lazily
+    as the ``flavour`` of :data:`_FLAVOURS`; ``cache``: kept in numba's
+    on-disk cache (False: a probe compiled afresh, as the tests' check of
+    the machine code does)."""
     copy = types.FunctionType(fn.__code__, globs, fn.__name__, fn.__defaults__, fn.__closure__)
     copy.__qualname__ = f"{fn.__name__}__{tag}"
     copy.__module__ = fn.__module__
@@ -73,7 +78,7 @@ def _compile(fn, flavour, globs, tag):
     # error_model "numpy": a division by zero gives inf or nan, as numpy's
     # would, without a check and an exception path per division; a blow-up
     # is then reported by the driver's scan of the state after the step
-    return numba.njit(cache=True, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
+    return numba.njit(cache=cache, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
 
 
 def cache_loaded(dispatcher, key, name, tag):
