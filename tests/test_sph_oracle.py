@@ -193,12 +193,15 @@ def test_report_rows_that_sum_every_candidate_are_vectorised():
     loops) compile to vector square roots. They compiled to scalar loops
     while the scheme's pair terms were called from inside another inlined
     helper (RESULTS.md, session 15); this copy of each row is compiled here,
-    outside numba's cache, for the argument types of a run's loops."""
+    outside numba's cache, for the argument types of a run's loops and with
+    its LLVM options. Where tail folding is on (a CPU with AVX-512:
+    ``toystar.sph.build.TAIL_FOLDING``) the vector loops also end in masked
+    loads, not a scalar remainder alone."""
     from numba.core import types as nt
 
     from toystar.bench import case_config
     from toystar.simulation import Simulation
-    from toystar.sph.build import _codegen, _compile
+    from toystar.sph.build import _codegen, _compile, _folds
 
     sim = Simulation(case_config("disc2d", 2000, 1, "cubic"))
     sim.advance()
@@ -211,11 +214,15 @@ def test_report_rows_that_sum_every_candidate_are_vectorised():
         "_density_row": (*dp[:9], i64, i64, *dp[9:]),
         "_force_row": (*fp[:8], fp[9], fp[11], i64, i64, *fp[14:18], *fp[20:23]),
     }
-    found = {}
+    found, masked = {}, {}
     for name, sig in rows.items():
         fn = loops.density_pairs.py_func.__globals__[name].py_func
         probe = _compile(fn, "row_sum", fn.__globals__, "probe", cache=False)
-        with _codegen(2):
+        with _codegen(2, loops.sum_all):
             probe.compile(sig)
-        found[name] = sorted(set(re.findall(r"llvm\.sqrt\.v\d+f64", probe.inspect_llvm(sig))))
+        ir = probe.inspect_llvm(sig)
+        found[name] = sorted(set(re.findall(r"llvm\.sqrt\.v\d+f64", ir)))
+        masked[name] = sorted(set(re.findall(r"llvm\.masked\.load\.v\d+f64", ir)))
     assert all(found.values()), f"vector square roots in each row's LLVM IR: {found}"
+    if _folds(2, loops.sum_all):
+        assert all(masked.values()), f"masked vector loads in each row's LLVM IR: {masked}"

@@ -230,8 +230,9 @@ def _serve():
         try:
             job = pickle.loads(read(int.from_bytes(head, "little")))
             key = job["key"]
-            dispatcher = getattr(build(*key), job["name"])
-            with _codegen(key[2]):
+            loops = build(*key)
+            dispatcher = getattr(loops, job["name"])
+            with _codegen(key[2], loops.sum_all):
                 dispatcher.compile(job["sig"])
             ok = b"1"
         except Exception:
@@ -267,7 +268,7 @@ def _fill_density(self, D, subset=None):
     if self.pair_once and not _density_row_done:
         _density_row_done.append(True)
         row = self.loops.density_pairs.py_func.__globals__["_density_row"]
-        with _codegen(self.loops.dim):  # (the LLVM options the loop compiles with)
+        with _codegen(self.loops.dim, self.loops.sum_all):  # (the LLVM options the loop compiles with)
             row(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, 0, 0, D,
                 *_NO_LIST, 1.0)  # fmt: skip
     for field in D:

@@ -25,6 +25,7 @@ import contextlib
 import functools
 import hashlib
 import math
+import os
 import types
 from dataclasses import dataclass
 from pathlib import Path
@@ -177,7 +178,6 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         if name not in allowed:
             raise ValueError(f"scheme {scheme_name!r} has no compile-time option {name!r}; allowed: {list(allowed)}")
     switched = "".join(f"_{name.lower()}" for name, value in sorted(options) if value)
-    tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}{switched}_{digest}"
     consts = {
         "K": kernel.module,
         "DIM": int(dim),
@@ -186,6 +186,8 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         "SUM_ALL": bool(uniform_h) and kernel.support is not None and getattr(scheme_module, "CHEAP_PAIRS", True),
         **{name: bool(value) for name, value in options},
     }
+    folded = "_tf" if _folds(dim, consts["SUM_ALL"]) else ""  # (its own cache entries: see TAIL_FOLDING)
+    tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}{switched}{folded}_{digest}"
     # the scheme: its marked functions, compiled against each other
     scheme_globals = dict(vars(scheme_module), **consts)
     ns = types.ModuleType(f"{scheme_module.__name__}[{tag}]")
@@ -221,22 +223,68 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
 INTERLEAVE = {1: 0, 2: 1, 3: 0}
 
 
+def _has_masked_vectors():
+    """Whether numba compiles for a CPU with AVX-512's masked vector loads
+    and stores: the features numba is told to use (``NUMBA_CPU_FEATURES``),
+    else the host's, as LLVM reports them."""
+    features = numba.config.CPU_FEATURES
+    if not features:
+        try:
+            features = llvm.get_host_cpu_features().flatten()
+        except RuntimeError:
+            return False
+    return "+avx512f" in features.split(",")
+
+
+#: the loops that sum every candidate (:attr:`Loops.sum_all`: the report
+#: scheme, a compact kernel, one h) end their vector loops in masked vector
+#: iterations, not a scalar remainder (LLVM's tail folding), where the CPU
+#: has AVX-512: the pair-once rows are short (about 7 and 21 candidates in
+#: 2D), and the scalar remainder was a large part of them (Intel Xeon VM with
+#: AVX-512, N = 1e6, 2 threads: RESULTS.md, session 16). Not on a CPU with
+#: AVX2 only, whose masked stores are slow and where it is not measured; not
+#: for the loops that find partners first (the cut Gaussian, the standard
+#: scheme, a per-particle h), whose pair terms do not vectorise and which
+#: were no faster or slower with it.
+#: ``TOYSTAR_TAIL_FOLDING`` = 0 or 1 overrides this (compared in RESULTS.md).
+TAIL_FOLDING = {"0": False, "1": True}.get(os.environ.get("TOYSTAR_TAIL_FOLDING", ""), _has_masked_vectors())
+#: the dimensions whose loops fold their tails (with :data:`TAIL_FOLDING`):
+#: in 1D the density and force loops took 0.14 and 0.16 s without and
+#: 0.06 s each with it, in 2D about 10% less; in 3D (longer rows) the
+#: alternations disagreed, faster and slower by 10-20%, so it keeps LLVM's
+#: scalar remainder
+FOLD_DIMS = (1, 2)
+
+
+def _folds(dim, sum_all):
+    """Whether the loops of ``dim`` (summing every candidate: ``sum_all``)
+    compile with tail folding (:data:`TAIL_FOLDING`, :data:`FOLD_DIMS`)."""
+    return bool(sum_all) and TAIL_FOLDING and dim in FOLD_DIMS
+
+
 @contextlib.contextmanager
-def _codegen(dim):
+def _codegen(dim, sum_all=False):
     """LLVM options for whatever numba compiles inside (the traversals compile
-    at their first call): :data:`INTERLEAVE` for ``dim``, put back to LLVM's
-    own choice afterwards so that no other compiled code is affected. A
-    traversal loaded from numba's cache is unaffected, and so are results
-    beyond round-off (the oracle tests hold at 1e-12)."""
+    at their first call): :data:`INTERLEAVE` for ``dim`` and, for the loops
+    that sum every candidate (``sum_all``, :attr:`Loops.sum_all`), tail
+    folding (:func:`_folds`), put back to LLVM's own choice afterwards so that
+    no other compiled code is affected. A traversal loaded from numba's
+    cache is unaffected, and so are results beyond round-off (the oracle
+    tests hold at 1e-12)."""
+    options = []  # (while compiling, afterwards)
     count = INTERLEAVE.get(dim, 0)
-    if count == 0:
-        yield
-        return
-    llvm.set_option("", f"-force-vector-interleave={count}")
+    if count:
+        options.append((f"-force-vector-interleave={count}", "-force-vector-interleave=0"))
+    if _folds(dim, sum_all):
+        fold = "-prefer-predicate-over-epilogue="
+        options.append((fold + "predicate-else-scalar-epilogue", fold + "scalar-epilogue"))
+    for during, _ in options:
+        llvm.set_option("", during)
     try:
         yield
     finally:
-        llvm.set_option("", "-force-vector-interleave=0")
+        for _, after in options:
+            llvm.set_option("", after)
 
 
 #: no kept partners (Traversal.keep_partners)
@@ -383,7 +431,7 @@ class Traversal:
     def density(self, D, subset=None):
         """Run the scheme's density loop on its fields ``D`` (a tuple of
         arrays); with ``subset`` (indices) for those particles only."""
-        with _codegen(self.loops.dim):
+        with _codegen(self.loops.dim, self.loops.sum_all):
             self._density(D, subset)
 
     def _density(self, D, subset):
@@ -413,7 +461,7 @@ class Traversal:
         components of an ``acc`` stored component by component
         (:func:`toystar.particles.component_array`) directly, and into work arrays
         copied to ``acc`` otherwise."""
-        with _codegen(self.loops.dim):
+        with _codegen(self.loops.dim, self.loops.sum_all):
             self._force(F, acc)
 
     def _force(self, F, acc):
