@@ -35,9 +35,13 @@ def test_h_and_density_satisfy_h_eta_relation(dim, n):
     p = sim.p
     target = sim.cfg.eta * (p.mass / p.rho) ** (1.0 / dim)
     assert np.abs(p.h / target - 1).max() < 1e-3
-    # and rho is the SPH sum at those h (all-pairs oracle)
+    # and rho is the SPH sum at those h (all-pairs oracle): to round-off for
+    # a particle summed at its h, to second order in the step for one whose
+    # last Newton step (below H_ACCEPT = 1e-3 h) carried its density along
+    # (measured at most 5.1e-7 relative); most are summed at their h
     rho_o = oracle.density(p.pos, p.mass, p.h, KERNELS["cubic"], dim, 2.0)
-    np.testing.assert_allclose(p.rho, rho_o, rtol=1e-12)
+    np.testing.assert_allclose(p.rho, rho_o, rtol=10 * sim.H_ACCEPT**2)
+    assert np.mean(np.abs(p.rho / rho_o - 1) < 1e-12) > 0.5
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])
@@ -46,6 +50,9 @@ def test_drho_dh_equals_finite_differences(dim):
     # step 1e-5 h: truncation ~1e-10, round-off ~1e-11 of rho / h
     sim = Simulation(_star(dim, 300))
     p = sim.p
+    # the density loop at the converged h (a particle whose last Newton step
+    # carried its density along holds the d rho / d h of its previous h)
+    sim.scheme.density(sim._traversal(p, sim.cell_size(p)), p, sim._work, sim.cfg)
     eps = 1e-5
     kern = KERNELS["cubic"]
     up = oracle.density(p.pos, p.mass, p.h * (1 + eps), kern, dim, 2.0)
@@ -87,22 +94,56 @@ def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
     # (which once doubled h and cost ten bisection sweeps a step)
     sim = Simulation(_star(2, 50))
     newton = sim.loops.scheme.newton_h
+
+    def fresh(k):
+        return np.zeros(k), np.full(k, np.inf), np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
+
     h = np.array([1.0, 1.0, 1.0])
     m = np.ones(3)
     rho = np.array([1.0 - 1e-16, 0.5, 2.0])  # m (eta / h)^2 = 1 with eta = 1
     drho = np.full(3, 1.0)
-    lo, hi, active = np.zeros(3), np.full(3, np.inf), np.zeros(3, dtype=bool)
-    count = newton(h, m, rho, drho, 1.0, 1e-4, 10.0, lo, hi, active)
+    lo, hi, active, took = fresh(3)
+    count = newton(h, m, rho, drho, 1.0, 1e-4, 1e-3, 10.0, lo, hi, active, took)
     assert h[0] == 1.0 and count == 2 and active.tolist() == [False, True, True]
+    assert took.tolist() == [False, True, True]
     # too little mass in the kernel: h grows; too much: h shrinks (Newton: h - f / f')
     assert h[1] == pytest.approx(1.0 + 0.5 / 3.0) and h[2] == pytest.approx(1.0 - 1.0 / 3.0)
     # a particle that did not step does not step again with the same rho (its
     # bracket moved to its h): the later sweeps take only those that stepped
     before = (h.copy(), lo.copy(), hi.copy())
-    assert sim.loops.scheme.newton_h_subset(np.arange(1), h, m, rho, drho, 1.0, 1e-4, 10.0, lo, hi, active) == 0
+    args = (h, m, rho, drho, 1.0, 1e-4, 1e-3, 10.0, lo, hi, active, took)
+    assert sim.loops.scheme.newton_h_subset(np.arange(1), *args) == 0
     for a, b in zip((h, lo, hi), before, strict=True):
         np.testing.assert_array_equal(a, b)
     assert active.tolist() == [False, True, True]
+
+
+def test_a_small_newton_step_converges_without_another_sum():
+    # f = rho - m (eta / h)^2 with the density of a power law rho(h) = h^-a:
+    # a step of 5e-4 h (between the tolerance 1e-4 and the acceptance 1e-3)
+    # is taken, the density carried along it to first order, and the
+    # particle is not summed again: its h then solves the relation to
+    # second order in the step (here about 5e-7), where a step of 5e-3
+    # leaves it to be summed again with its old density
+    sim = Simulation(_star(2, 50))
+    newton = sim.loops.scheme.newton_h
+    a = 1.0
+    for rel, again in ((5e-4, False), (5e-3, True)):
+        h = np.array([1.0])
+        rho = np.array([1.0])
+        drho = np.array([-a])
+        m = np.array([(1.0 + rel) / (1.0 + 2.0 * rel)])  # f = 1 - m, f' = 2 m - a: dh = (m - 1) / (2 m - a) = -rel
+        lo, hi, active, took = np.zeros(1), np.full(1, np.inf), np.zeros(1, dtype=bool), np.zeros(1, dtype=bool)
+        count = newton(h, m, rho, drho, 1.0, 1e-4, 1e-3, 10.0, lo, hi, active, took)
+        dh = (m[0] - 1.0) / (2.0 * m[0] - a)
+        assert h[0] == pytest.approx(1.0 + dh, rel=1e-14) and took[0]
+        assert count == int(again) and active[0] == again
+        if again:
+            assert rho[0] == 1.0  # (summed again at the new h)
+        else:
+            assert rho[0] == pytest.approx(1.0 - a * dh, rel=1e-14)
+            exact = h[0] ** -a  # the power law's density at the new h
+            assert abs(rho[0] / exact - 1) < 4 * dh**2 and abs(exact / (m[0] / h[0] ** 2) - 1) < 4 * dh**2
 
 
 def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):
@@ -129,20 +170,19 @@ def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, monkeypatch):
     # the force loop takes the pair-once partners the first density sweep
-    # kept (toystar.sph.build.Traversal.keep_partners): a superset, whose
-    # extra pairs add zeros, so the run is the same to the bit as one that
-    # finds them afresh; with room for a few partners only (most particles
-    # overflow) and any growth of h counted (most cells find their own),
-    # both fallbacks run too
+    # kept as masks (toystar.sph.build.Traversal.keep_partners): a superset,
+    # whose extra pairs add zeros, so the run is the same to the bit as one
+    # that finds them afresh; with any growth of h counted (most cells find
+    # their own) the fallback runs too
     from toystar.sph.build import Traversal
 
     used = []
     kept = Traversal._partners_kept
 
     def spy(self):
-        plist, pcount, ok = kept(self)
-        used.append((int(ok.sum()), int(ok.size - ok.sum()), int((pcount > plist.shape[1]).sum())))
-        return plist, pcount, ok
+        masks, moff, ok = kept(self)
+        used.append((int(ok.sum()), int(ok.size - ok.sum())))
+        return masks, moff, ok
 
     def run():
         sim = Simulation(_star(dim, 1500, steps=6, output_every=6, dt=0.002, viscosity="monaghan"))
@@ -153,12 +193,11 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
 
     monkeypatch.setattr(Traversal, "_partners_kept", spy)
     kept_runs = [run()]
-    assert sum(cells_ok > 0 for cells_ok, _, _ in used) >= 5  # (not at the start: h there is a first guess)
-    monkeypatch.setattr(Traversal, "KEEP", {2: 3, 3: 6})
+    assert sum(cells_ok > 0 for cells_ok, _ in used) >= 5  # (not at the start: h there is a first guess)
     monkeypatch.setattr(Traversal, "KEEP_USE", 1.0)
     used.clear()
     kept_runs.append(run())
-    assert any(off > 0 for _, off, _ in used) and any(over > 0 for _, _, over in used)
+    assert any(off > 0 for _, off in used)
     monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
     afresh = run()
     for kept_run in kept_runs:

@@ -281,6 +281,10 @@ class Simulation:
     #: (Phantom's tolh) and the most sweeps it may take
     H_TOLERANCE = 1e-4
     H_ITERATIONS = 50
+    #: a Newton step of at most this relative size converges the particle:
+    #: its error after the step is of order (dh / h)^2 h, below 1e-5 h
+    #: (:func:`toystar.sph.schemes.standard.newton_h`)
+    H_ACCEPT = 1e-3
 
     def _solve_h(self, p, dt=0.0):
         """h_i = eta (m_i / rho_i)^(1/d) with the density, by Newton-Raphson
@@ -292,19 +296,24 @@ class Simulation:
         evaluation with that evaluation's div v: dh/dt = (h / d) div v (from
         h ~ rho^(-1/d) and the continuity equation), the factor clipped to
         [0.5, 2]. The first sweep sorts the particles into cells of that h
-        (:meth:`cell_size`) and sums every density; a later sweep takes the
-        same cells and sums only the particles not converged yet (a density
-        depends on its own h alone), about 5% of them, and the next Newton
-        step takes only those. ``last_sweeps``
+        (:meth:`cell_size`) and sums every density. A particle whose Newton
+        step is below ``H_TOLERANCE`` h keeps its h; one whose step is a
+        Newton step below ``H_ACCEPT`` h takes it and has converged (its
+        density carried to the new h to first order); the others, about
+        0.1% of them after the first sweep in disc2d-full, are summed again
+        by a later sweep, on the same cells (a density depends on its own
+        h alone), and the next Newton step takes only those. ``last_sweeps``
         counts the sweeps taken."""
         n = p.n
         if dt > 0.0 and p.divv is not None:
             _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
         t = self._traversal(p, self.cell_size(p))
         t.keep_partners(self._work)  # (for the force loop)
-        # each particle's bracket of the root, open, and whether it stepped
+        # each particle's bracket of the root, open, whether it must be
+        # summed again, and whether its h changed since the traversal's
         # (made after the sort: they start the same for every particle)
-        lo, hi, active = np.zeros(n), np.full(n, math.inf), np.zeros(n, dtype=np.bool_)
+        lo, hi = np.zeros(n), np.full(n, math.inf)
+        active, took = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
         self.scheme.density(t, p, self._work, self.cfg)
         sch, subset = self.loops.scheme, None
         for sweep in range(self.H_ITERATIONS):
@@ -315,18 +324,23 @@ class Simulation:
                 self._work["drho_dh"],
                 self.cfg.eta,
                 self.H_TOLERANCE,
+                self.H_ACCEPT,
                 self.h_max,
                 lo,
                 hi,
                 active,
+                took,
             )
             unconverged = sch.newton_h(*args) if subset is None else sch.newton_h_subset(subset, *args)
             self.last_sweeps = sweep + 1
+            changed = np.flatnonzero(took) if subset is None else subset[took[subset]]
+            if len(changed):  # (the traversal takes the new h: 1 / h, and which particles are large)
+                took[changed] = False
+                t = t.with_h(p.h, changed)
             if unconverged == 0:
                 return t
             if sweep + 1 < self.H_ITERATIONS:
                 subset = np.flatnonzero(active) if subset is None else subset[active[subset]]
-                t = t.with_h(p.h, subset)
                 self.scheme.density(t, p, self._work, self.cfg, subset=subset)
         ids = p.ids[active][:10].tolist()
         raise NumericalError(

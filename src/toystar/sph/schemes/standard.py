@@ -288,7 +288,7 @@ def force_finish(i, F):
 
 # ---- adaptive h: h_i = eta (m_i / rho_i)^(1/d) --------------------------------
 @particle_loop
-def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+def newton_h(h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
     """One Newton-Raphson step of h_i = eta (m_i / rho_i)^(1/d) for every
     particle (Price 2012, sec. 3.2.2), with a bisection fallback.
 
@@ -298,34 +298,42 @@ def newton_h(h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
     shrinks around the root at every step, and a Newton step that leaves it
     is replaced by bisection (or a doubling / halving while a side is
     open). h is capped at ``h_max`` (a particle that has left the gas keeps
-    h_max and counts as converged). A particle whose step |h_new - h|
-    exceeds ``tol`` h takes it (``h`` is updated in place, ``active`` set);
-    the others keep the h their rho and drho_dh belong to. Returns the
-    number of particles that stepped (0: converged). (A particle that did
-    not step would not step again with the same rho: its bracket moved to
-    its h, on the side its step lies; so a later sweep takes only the
-    particles that stepped: :func:`newton_h_subset`.)
+    h_max and counts as converged).
+
+    A particle whose step |dh| = |h_new - h| exceeds ``tol`` h takes it
+    (``h`` is updated in place, ``took`` set). If the step is a Newton step
+    of at most ``accept`` h, the particle has converged with it: Newton's
+    error after a step is of order dh^2 / h (below 1e-5 h for ``accept`` =
+    1e-3), so its density is not summed again but carried to the new h to
+    first order, rho_i += d rho_i / d h_i dh (then rho_i = rho_h(h_new) to
+    O(dh^2)); its d rho / d h, div v and curl v keep the values of the
+    sum, a relative O(dh / h) from those at h_new. The other steps set
+    ``active``: those particles are summed again. Returns their number (0:
+    converged). (A particle that did not step would not step again with
+    the same rho: its bracket moved to its h, on the side its step lies;
+    so a later sweep takes only the active particles: :func:`newton_h_subset`.)
     """
     count = 0
     for i in prange(h.shape[0]):
-        if _newton_step(i, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+        if _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
             count += 1
     return count
 
 
 @particle_loop
-def newton_h_subset(idx, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+def newton_h_subset(idx, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
     """:func:`newton_h` for the particles ``idx`` only."""
     count = 0
     for k in prange(idx.shape[0]):
-        if _newton_step(idx[k], h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
+        if _newton_step(idx[k], h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
             count += 1
     return count
 
 
 @interaction
-def _newton_step(i, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
-    """Particle i's step of :func:`newton_h`; returns whether it stepped."""
+def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
+    """Particle i's step of :func:`newton_h`; returns whether it must be
+    summed again (``active``)."""
     hi_ = h[i]
     rho_h = m[i] * (eta / hi_) ** DIM
     f = rho[i] - rho_h
@@ -335,19 +343,26 @@ def _newton_step(i, h, m, rho, drho_dh, eta, tol, h_max, lo, hi, active):
     else:
         hi[i] = min(hi[i], hi_)
     step = hi_ - f / df if df > 0.0 else -1.0
-    if not (lo[i] <= step <= hi[i]):  # (step = h at the root: kept, not bisected)
+    newton = lo[i] <= step <= hi[i]
+    if not newton:  # (step = h at the root: kept, not bisected)
         if math.isinf(hi[i]):
             step = 2.0 * hi_
         elif lo[i] == 0.0:
             step = 0.5 * hi_
         else:
             step = 0.5 * (lo[i] + hi[i])
+    newton = newton and step <= h_max
     step = min(step, h_max)
-    moved = abs(step - hi_) > tol * hi_
-    active[i] = moved
+    dh = step - hi_
+    moved = abs(dh) > tol * hi_
+    again = moved and not (newton and abs(dh) <= accept * hi_)
+    active[i] = again
     if moved:
         h[i] = step
-    return moved
+        took[i] = True
+        if not again:  # converged with this step: rho carried to h_new
+            rho[i] += drho_dh[i] * dh
+    return again
 
 
 @particle_loop
