@@ -328,8 +328,7 @@ class Traversal:
         self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
-        self._kept = None  # (plist, pcount, the h they were found with): keep_partners
-        self._masks = None  # (masks, cell offsets, filled): keep_partners with one h
+        self._masks = None  # [masks, cell offsets, filled, the h they were found with]: keep_partners
 
     def with_h(self, h, changed=None):
         """The same grid and arrays with new smoothing lengths ``h`` (the
@@ -346,77 +345,67 @@ class Traversal:
         t = Traversal(
             self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, inv_h
         )
-        t._kept = self._kept
+        t._masks = self._masks
         return t
 
-    #: partners kept a particle by :meth:`keep_partners` (a particle with
-    #: more has the force loop find its own): in 2D disc2d-full at N = 1e6
-    #: 9.0 on average, more than 24 for 0.04% of the particles
-    KEEP = {2: 24, 3: 64}
-    #: the partners kept are those within KEEP_GROW times the radius, and
-    #: the force loop takes those of a cell if no h nearby has grown by more
-    #: than KEEP_USE since (below KEEP_GROW by a margin far above rounding)
+    #: with a per-particle h the partners kept are those within KEEP_GROW
+    #: times the radius, and the force loop takes those of a cell if no h
+    #: nearby has grown by more than KEEP_USE since (below KEEP_GROW by a
+    #: margin far above rounding)
     KEEP_GROW = 1.02
     KEEP_USE = 1.01
 
     def keep_partners(self, store):
-        """Have the next full density sweep keep each particle's pair-once
-        partners (per-particle h), so that the force loop need not find them
-        again (issue 10: finding them was 40% of the force loop in
-        disc2d-full): those within KEEP_GROW times cutoff max(h_i, h_j), so
-        that they hold the partners of the h the density iteration
-        converges to unless an h grows by more. The extra partners add
-        zeros. A particle whose h grew by more than KEEP_USE (in disc2d-full
-        at 1e6 about 400, by up to 7%) may be missing from the partners of
-        the particles whose pair-once block holds it: the force loop finds
-        the partners itself in every cell within the stencil of its cell
-        (:func:`toystar.neighbours.cells.clear_around_grown`), as it does
-        for a particle with more than KEEP partners. ``store``: a dict whose
-        arrays are reused from one evaluation to the next."""
-        if self.loops.uniform and self.pair_once and not self.loops.sum_all:
-            self._keep_masks(store)
-            return
-        if self.loops.uniform or not self.pair_once or self.loops.dim not in self.KEEP:
-            return
-        n, k = len(self.x), self.KEEP[self.loops.dim]
-        if store.get("plist") is None or store["plist"].shape != (n, k):
-            store["plist"] = np.empty((n, k), dtype=np.uint32)
-            store["pcount"] = np.empty(n, dtype=np.uint32)
-        self._kept = (store["plist"], store["pcount"], self.h.copy())
+        """Have the next full density sweep of the pair-once loops that find
+        partners (not ``Loops.sum_all``: the cut Gaussian, the standard
+        scheme, a per-particle h) keep each particle's partners as masks over
+        its candidates (see :func:`toystar.sph.traversal.mask_layout`), which
+        the force loop reads instead of searching (the search was 40% of
+        the force loop in disc2d-full and half of the cut Gaussian's).
 
-    def _keep_masks(self, store):
-        """One h where the rows find partners (the cut Gaussian, or the
-        standard scheme: not ``Loops.sum_all``): have the density sweep keep
-        each particle's partners as masks over its candidates (see
-        :func:`toystar.sph.traversal.mask_layout`), which the force loop
-        reads instead of searching (the search is half of the cut
-        Gaussian's force loop). ``store`` as in :meth:`keep_partners`; the
-        masks grow with the candidates, never shrink."""
+        A per-particle h (in 2D and 3D) keeps those within KEEP_GROW times
+        cutoff max(h_i, h_j), so that they hold the partners of the h the
+        density iteration converges to unless an h grows by more; the extra
+        partners add zeros. A particle whose h grew by more than KEEP_USE
+        (in disc2d-full at 1e6 about 400, by up to 7%) may be missing from
+        the partners of the particles whose pair-once block holds it: the
+        force loop finds the partners itself in every cell within the
+        stencil of its cell (:func:`toystar.neighbours.cells.clear_around_grown`).
+
+        ``store``: a dict whose arrays are reused from one evaluation to the
+        next; the masks grow with the candidates, never shrink. (They replace
+        a list of up to 24 partners a particle, uint32: 2 words a particle
+        in 2D instead of 96 bytes, which made keeping them cost a fifth of
+        the density loop.)"""
+        lp = self.loops
+        if not self.pair_once or lp.sum_all or (not lp.uniform and lp.dim not in (2, 3)):
+            return
         cells = len(self.start) - 1
         moff = store.get("moff")
         if moff is None or moff.shape != (cells + 1,):
             moff = store["moff"] = np.empty(cells + 1, dtype=np.uint32)
-        total = int(self.loops.mask_layout(self.start, self.nc, moff))
+        total = int(lp.mask_layout(self.start, self.nc, moff))
         if total >= 2**32:  # (offsets are uint32: find the partners afresh)
             return
         masks = store.get("pmask")
         if masks is None or masks.shape[1] < total:
             masks = store["pmask"] = np.empty((1, total + total // 8 + 64), dtype=np.uint32)
-        self._masks = [masks, moff, False]
+        self._masks = [masks, moff, False, None if lp.uniform else self.h.copy()]
 
     def _partners_kept(self):
-        """The kept partners for the force loop and the cells that may use
-        them (:meth:`keep_partners`), or empty arrays where none were kept."""
-        if self._masks is not None:
-            return (*self._masks[:2], _NO_CELLS) if self._masks[2] else (*_NO_LIST, _NO_CELLS)
-        if self._kept is None:
+        """The kept partners for the force loop and, with a per-particle h,
+        the cells that may use them (:meth:`keep_partners`), or empty arrays
+        where none were kept."""
+        if self._masks is None or not self._masks[2]:
             return (*_NO_LIST, _NO_CELLS)
-        plist, pcount, h_kept = self._kept
+        masks, moff, _, h_kept = self._masks
+        if h_kept is None:
+            return masks, moff, _NO_CELLS
         ok = np.ones(len(self.start) - 1, dtype=np.bool_)
         clear_around_grown(
             self.x, self.y, self.z, self.h, h_kept, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
         )
-        return plist, pcount, ok
+        return masks, moff, ok
 
     def large_grid(self):
         """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`)
@@ -440,10 +429,8 @@ class Traversal:
         if subset is not None:
             lp.density_subset(subset, *args, self.reach, self.hcut, D)
         elif self.pair_once:
-            plist, pcount = _NO_LIST if self._kept is None else self._kept[:2]
-            grow2 = 1.0 if self._kept is None else self.KEEP_GROW**2
-            if self._masks is not None:
-                plist, pcount = self._masks[:2]
+            plist, pcount = _NO_LIST if self._masks is None else self._masks[:2]
+            grow2 = 1.0 if self.loops.uniform or self._masks is None else self.KEEP_GROW**2
             lp.density_pairs(
                 self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D,
                 plist, pcount, grow2,

@@ -416,16 +416,18 @@ def _span_room(first, end, s1, s2, s3, s4):
     return total
 
 
-# One h, where the rows find partners (the cut Gaussian, or the standard
-# scheme: not SUM_ALL): the force loop takes the partners the density loop
-# found, as masks (one bit a candidate, 1 for a partner:
+# Where the rows find partners (not SUM_ALL: the cut Gaussian, the standard
+# scheme, a per-particle h), the force loop takes the partners the density
+# loop found, as masks (one bit a candidate, 1 for a partner:
 # in 3D about 5 candidates a partner, so 13 bytes for each 20 partners, where
 # a list of uint32 would take 80). Each span of a particle's candidates
 # (:func:`_cell_spans`) starts a new 32-bit word; all particles of a cell get
 # the words of its first (whose own-row span is the longest), from the
 # cell's offset in ``moff`` (:func:`mask_layout`). Decoded in order, the
 # masks give the partners in the order the search found them: results are
-# identical to the bit.
+# identical to the bit. (With a per-particle h the density loop keeps those
+# within KEEP_GROW times the radius, a superset whose extra pairs add zeros:
+# toystar.sph.build.Traversal.keep_partners.)
 
 
 def _words(n):
@@ -467,31 +469,20 @@ def _dist2(xi, yi, zi, x, y, z, j):
     return dx * dx + dy * dy + dz * dz
 
 
-def _partners_masked(xi, yi, zi, rci2, x, y, z, spans, buf, mask, w, l0):
-    """:func:`_partners` with one h, also writing the particle's masks from
-    word ``w`` on (``l0`` as in :func:`_mask_words`): branch-free, each
-    candidate's bit added to a word in a register, which is stored at every
-    candidate (the last store of a word holds all its bits)."""
-    count = np.uint64(0)
-    first = True
-    for j0, j1 in spans:
-        word = np.uint64(0)
-        for j in range(np.uint64(j0), np.uint64(j1)):
-            r2 = _dist2(xi, yi, zi, x, y, z, j)
-            buf[count] = j
+def _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, j0, j1):
+    """The mask word of candidates ``j0`` .. ``j1`` - 1 (at most 32): bit
+    j - j0 set for a partner, as :func:`_partners` finds them (one h: the
+    candidates within its radius, ``grow2`` unused). A reduction without a
+    branch or a store, which LLVM vectorises."""
+    word = np.uint64(0)
+    for j in range(np.uint64(j0), np.uint64(j1)):
+        r2 = _dist2(xi, yi, zi, x, y, z, j)
+        if UNIFORM_H:
             flag = np.uint64(1) if r2 < rci2 else np.uint64(0)
-            count += flag
-            c = j - np.uint64(j0)
-            word |= flag << (c & np.uint64(31))
-            mask[w + np.int64(c >> np.uint64(5))] = word
-            word = np.uint64(0) if (c & np.uint64(31)) == np.uint64(31) else word
-        n = max(j1 - j0, 0)
-        nw = _words(l0 if first else n)
-        for q in range(_words(n), nw):  # (the own-row span's words past this particle's)
-            mask[w + q] = 0
-        w += nw
-        first = False
-    return count
+        else:
+            flag = np.uint64(1) if r2 < grow2 * max(rci2, (cutoff * h[j]) ** 2) else np.uint64(0)
+        word |= flag << (j - np.uint64(j0))
+    return word
 
 
 def _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2):
@@ -556,12 +547,10 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
     (whose exp is most of a pair's cost, and two candidates in three lie
     past the cut: 2D step 0.44 -> 0.34 s at N = 1e6): the partners of
     :func:`_partners` within
-    ``grow2`` times the squared radius, which are kept in ``plist`` (N, K)
-    and their number in ``pcount`` (N,) (more than K: not kept) when
-    ``pcount`` is not empty (:meth:`toystar.sph.build.Traversal.keep_partners`).
-    With one h (and so not ``SUM_ALL``: the cut Gaussian, or the standard
-    scheme) the same two arrays carry the partners as masks instead
-    (``plist`` (1, words), ``pcount`` the cells' first words: see
+    ``grow2`` times the squared radius, which are kept as masks over the
+    candidates when ``pcount`` is not empty
+    (:meth:`toystar.sph.build.Traversal.keep_partners`): ``plist``
+    (1, words) the masks, ``pcount`` the cells' first words (see
     :func:`mask_layout`).
     The partners past the radius add zeros (each side's kernel vanishes or
     is cut past its own radius)."""
@@ -594,24 +583,34 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                         )
                         s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             else:
-                if UNIFORM_H and pcount.shape[0] > 0:  # and the masks (see mask_layout)
+                if pcount.shape[0] > 0:  # the partners by mask words, which are kept (see mask_layout)
                     first = start[row + c]
                     l0 = end - first - 1
                     w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
-                    count = _partners_masked(xi, yi, zi, rci2, x, y, z, spans, buf, plist[0], w, l0)
+                    head = True
+                    for j0, j1 in spans:
+                        nw = _words(l0 if head else max(j1 - j0, 0))
+                        for q in range(nw):  # (the own-row span's words past this particle's: 0)
+                            k0 = j0 + 32 * q
+                            word = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
+                            plist[0, w + q] = word
+                            while word != np.uint64(0):
+                                j = np.uint64(k0) + trailing_zeros(word)
+                                dx, dy, dz, r, fi, dfi, fj, dfj = _density_shapes(
+                                    xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                                )
+                                s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
+                                word &= word - np.uint64(1)
+                        w += nw
+                        head = False
                 else:
                     count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, grow2)
-                for k in range(count):
-                    j = np.uint64(buf[k])
-                    dx, dy, dz, r, fi, dfi, fj, dfj = _density_shapes(
-                        xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
-                    )
-                    s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
-                if not UNIFORM_H and pcount.shape[0] > 0:
-                    if count <= plist.shape[1]:
-                        for k in range(count):
-                            plist[i, k] = buf[k]
-                    pcount[i] = count
+                    for k in range(count):
+                        j = np.uint64(buf[k])
+                        dx, dy, dz, r, fi, dfi, fj, dfj = _density_shapes(
+                            xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                        )
+                        s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             S.density_add(i, s, D)
 
 
@@ -697,10 +696,11 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     with m_i for m_j, taken from j; each side's kernel gradient cut at
     ``cutoff`` times its own h (see :func:`_density_row`). r = 0 (a coincident particle) has dx = 0
     and f'(0) = 0; the max() only avoids 0 / 0. Per-particle h or the cut
-    Gaussian (see :func:`_density_row`): the partners the density loop kept (``plist``, ``pcount``: a superset, see
-    :func:`_density_row`) in the cells c with ``ok[c]``, else those of
-    :func:`_partners`; one h (not ``SUM_ALL``): those of the density loop's
-    masks (:func:`mask_layout`), found by the set bits in order."""
+    Gaussian (see :func:`_density_row`): the partners the density loop kept
+    as masks (``plist``, ``pcount``: :func:`mask_layout`; a superset with a
+    per-particle h, see :func:`_density_row`), found by the set bits in
+    order, in every cell with one h and in the cells c with ``ok[c]`` with
+    a per-particle h; else those of :func:`_partners`."""
     sig = K.sigma(DIM)
     row = (a * nc[1] + b) * nc[2]
     buf = np.empty(0 if SUM_ALL else 256, dtype=np.uint32)
@@ -735,7 +735,7 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                         )
                         g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
                         sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
-            elif UNIFORM_H and pcount.shape[0] > 0:  # the density loop's masks (see mask_layout)
+            elif pcount.shape[0] > 0 and (UNIFORM_H or ok[row + c]):  # the density loop's masks (see mask_layout)
                 first = start[row + c]
                 l0 = end - first - 1
                 w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
@@ -754,14 +754,9 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                     w += _words(l0 if head else max(j1 - j0, 0))
                     head = False
             else:
-                if pcount.shape[0] > 0 and ok[row + c] and pcount[i] <= plist.shape[1]:
-                    count = np.uint64(pcount[i])
-                    src = plist[i]
-                else:
-                    count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, 1.0)
-                    src = buf
+                count = _partners(i, xi, yi, zi, rci2, cutoff, x, y, z, h, spans, buf, 1.0)
                 for k in range(count):
-                    j = np.uint64(src[k])
+                    j = np.uint64(buf[k])
                     dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
                         xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
                     )
@@ -784,9 +779,9 @@ def force_pairs(
     the pair accelerations' components (three contiguous arrays, so that
     LLVM vectorises the stores); with ``copy`` they are work space copied
     into ``acc`` (N, 3) at the end, else they are the columns of ``acc``.
-    ``plist``, ``pcount``, ``ok``: the density loop's partners and the cells
-    that take them (:func:`_force_row`; empty: none); with one h (not
-    ``SUM_ALL``) the density loop's masks (:func:`mask_layout`; ``ok`` unused)."""
+    ``plist``, ``pcount``, ``ok``: the density loop's masks
+    (:func:`mask_layout`; empty: none) and, with a per-particle h, the
+    cells that take them (:func:`_force_row`)."""
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
@@ -843,7 +838,7 @@ TEMPLATES = {
     "_mask_words": "inline",
     "mask_layout": "serial",
     "_dist2": "inline",
-    "_partners_masked": "inline",
+    "_mask_word": "inline",
     "_partners": "inline",
     "_density_shapes": "inline",
     "_density_row": "row_sum",
