@@ -334,8 +334,10 @@ def neighbour_counts(pos, radius, dim):
 
 
 #: with a smoothing length per particle, cells follow this quantile of h
-#: (measured on disc2d-full at N = 1e6: see benchmarks/RESULTS.md)
-CELL_QUANTILE = 0.98
+#: (measured on disc2d-full at N = 1e6 and a 3D ball at 3e5 since the
+#: partners are found by mask words: 0.995 against 0.98, 0.734 against
+#: 0.778 s and 0.80 against 0.91 s a step; benchmarks/RESULTS.md)
+CELL_QUANTILE = 0.995
 #: particles sampled for the quantile (evenly in the cell order)
 _QUANTILE_SAMPLE = 8192
 #: relative margin between a small particle's radius and its stencil, far
