@@ -447,17 +447,24 @@ def _mask_words(l0, s1, s2, s3, s4):
 def mask_layout(start, nc, moff):
     """The first mask word of each cell's particles into ``moff``
     (cells + 1,): cell after cell in their order, each with
-    :func:`_mask_words` per particle. Returns the words in all."""
+    :func:`_mask_words` per particle. Returns the words in all. (Each
+    cell's words are counted in parallel, row by row, then summed up in
+    order: a serial pass over the cells' spans took 24 ms a step in
+    disc2d-full at 1e6.)"""
+    rows = nc[0] * nc[1]
+    for t in prange(rows):
+        a = t // nc[1]
+        b = t - a * nc[1]
+        row = t * nc[2]
+        for c in range(nc[2]):
+            end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+            first = start[row + c]
+            moff[row + c + 1] = (start[row + c + 1] - first) * _mask_words(end - first - 1, s1, s2, s3, s4)
     total = 0
-    for a in range(nc[0]):
-        for b in range(nc[1]):
-            row = (a * nc[1] + b) * nc[2]
-            for c in range(nc[2]):
-                moff[row + c] = total
-                end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
-                first = start[row + c]
-                total += (start[row + c + 1] - first) * _mask_words(end - first - 1, s1, s2, s3, s4)
-    moff[moff.shape[0] - 1] = total
+    moff[0] = 0
+    for k in range(1, moff.shape[0]):
+        total += moff[k]
+        moff[k] = total
     return total
 
 
@@ -836,7 +843,7 @@ TEMPLATES = {
     "_span_room": "inline",
     "_words": "inline",
     "_mask_words": "inline",
-    "mask_layout": "serial",
+    "mask_layout": "parallel",
     "_dist2": "inline",
     "_mask_word": "inline",
     "_partners": "inline",
