@@ -22,7 +22,8 @@ A scheme sees one pair at a time; it never sees cells or threads
   Every density-loop sum of particle i uses h_i only, so the scheme
   normalises once per particle (sigma_d / h_i^d) in ``density_finish``.
 - force loop: the masses, ``dx, dy, dz``, ``r``, ``inv_r = 1 / r`` (0 for
-  r = 0 in effect: r is floored at 1e-300 and every term carries a dx),
+  r = 0 in effect: r is floored at 1e-300, or inv_r is 0 there, and every
+  term carries a dx),
   ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so that
   grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
   coefficient g of the central pair acceleration,
@@ -554,18 +555,19 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
     (whose exp is most of a pair's cost, and two candidates in three lie
     past the cut: 2D step 0.44 -> 0.34 s at N = 1e6): the partners of
     :func:`_partners` within
-    ``grow2`` times the squared radius, which are kept as masks over the
-    candidates when ``pcount`` is not empty
+    ``grow2`` times the squared radius, or, when ``pcount`` is not empty,
+    the same partners from the mask words :func:`_mask_row` wrote before
     (:meth:`toystar.sph.build.Traversal.keep_partners`): ``plist``
     (1, words) the masks, ``pcount`` the cells' first words (see
     :func:`mask_layout`).
     The partners past the radius add zeros (each side's kernel vanishes or
     is cut past its own radius)."""
     row = (a * nc[1] + b) * nc[2]
-    buf = np.empty(0 if SUM_ALL else 256, dtype=np.uint32)
+    search = not SUM_ALL and pcount.shape[0] == 0  # (partners found here, into buf)
+    buf = np.empty(256 if search else 0, dtype=np.uint32)
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
-        if not SUM_ALL:
+        if search:
             room = _span_room(start[row + c], end, s1, s2, s3, s4)
             if room > buf.shape[0]:
                 buf = np.empty(2 * room, dtype=np.uint32)
@@ -590,7 +592,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                         )
                         s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             else:
-                if pcount.shape[0] > 0:  # the partners by mask words, which are kept (see mask_layout)
+                if pcount.shape[0] > 0:  # the partners by the mask words of _mask_row (see mask_layout)
                     first = start[row + c]
                     l0 = end - first - 1
                     w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
@@ -599,8 +601,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                         nw = _words(l0 if head else max(j1 - j0, 0))
                         for q in range(nw):  # (the own-row span's words past this particle's: 0)
                             k0 = j0 + 32 * q
-                            word = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
-                            plist[0, w + q] = word
+                            word = np.uint64(plist[0, w + q])
                             while word != np.uint64(0):
                                 j = np.uint64(k0) + trailing_zeros(word)
                                 dx, dy, dz, r, fi, dfi, fj, dfj = _density_shapes(
@@ -621,6 +622,43 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
             S.density_add(i, s, D)
 
 
+def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2):
+    """The mask words (:func:`_mask_word`) of every particle of row (a, b)
+    into ``plist`` at the offsets of ``pcount`` (:func:`mask_layout`): the
+    first pass of :func:`density_pairs` when partners are kept.
+
+    A pass of its own, before the pair terms, not interleaved with them:
+    each word is then found by a short loop without the pair terms' long
+    chains of arithmetic in flight, and the rows' pair terms walk set bits
+    as the force loop does (disc2d-full at N = 1e6, 2 threads: density loop
+    about 10% faster, benchmarks/RESULTS.md, session 18). Every particle
+    writes only its own words, so all rows run in parallel."""
+    row = (a * nc[1] + b) * nc[2]
+    for c in range(nc[2]):
+        end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
+        first = start[row + c]
+        l0 = end - first - 1
+        per = _mask_words(l0, s1, s2, s3, s4)
+        for i in range(first, start[row + c + 1]):
+            xi = x[i]
+            yi = y[i]
+            zi = z[i]
+            rci2 = (cutoff * h[i]) ** 2
+            if DIM == 3:
+                spans = ((i + 1, end), s1, s2, s3, s4)
+            else:  # (one cell on axis 0: the rows a + 1 are empty)
+                spans = ((i + 1, end), s1)
+            w = np.int64(pcount[row + c]) + (i - first) * per
+            head = True
+            for j0, j1 in spans:
+                nw = _words(l0 if head else max(j1 - j0, 0))
+                for q in range(nw):  # (the own-row span's words past this particle's: 0)
+                    k0 = j0 + 32 * q
+                    plist[0, w + q] = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
+                w += nw
+                head = False
+
+
 def _density_self(i, m, f0, df0, D):
     """Clear particle i's density fields and add its pair with itself (r = 0)."""
     S.density_clear(i, D)
@@ -638,12 +676,16 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, gro
     driver :class:`toystar.sph.build.Traversal` calls); their terms for the
     small particles are right already, since every pair within a small
     particle's support is in its stencil. ``plist``, ``pcount``, ``grow2``:
-    the partners kept (:func:`_density_row`)."""
+    the partners kept (:func:`_density_row`), whose mask words are found
+    first, for all rows at once (:func:`_mask_row`)."""
     n = x.shape[0]
     f0 = K.f(0.0, DIM)
     df0 = K.df(0.0, DIM)
     for i in prange(n):
         _density_self(np.int64(i), m, f0, df0, D)
+    if not SUM_ALL and pcount.shape[0] > 0:
+        for t in prange(nc[0] * nc[1]):
+            _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, grow2)
     outer = 0 if DIM == 3 else 1
     for colour in range(2):
         count = (nc[outer] - colour + 1) // 2
@@ -668,7 +710,14 @@ def _force_shapes(xi, yi, zi, inv_hi, norm_i, rci2, cutoff, xj, yj, zj, hj, inv_
     dz = zi - zj if DIM == 3 else 0.0
     r2 = dx * dx + dy * dy + dz * dz
     r = math.sqrt(r2)
-    inv_r = 1.0 / max(r, 1e-300)
+    if SUM_ALL:
+        inv_r = 1.0 / max(r, 1e-300)
+    else:
+        # 1 / r2 is divided beside the root, not after it, which takes a
+        # division's latency off the pair's longest chain of arithmetic
+        # (disc2d-full at 1e6: force loop about 5% faster, RESULTS.md,
+        # session 18); within 2 ulp of 1 / r, and 0 for r = 0
+        inv_r = r * (1.0 / r2) if r2 > 0.0 else 0.0
     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
     if not COMPACT:
         fi = fi if r2 < rci2 else 0.0
@@ -848,6 +897,7 @@ TEMPLATES = {
     "_mask_word": "inline",
     "_partners": "inline",
     "_density_shapes": "inline",
+    "_mask_row": "row_sum",
     "_density_row": "row_sum",
     "density_pairs": "parallel_sum",
     "_force_shapes": "inline",
