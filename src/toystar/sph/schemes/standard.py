@@ -124,14 +124,14 @@ def _velocity_terms(ci, j, dx, dy, dz, D):
 @interaction
 def density_gather(s, ci, j, mj, dx, dy, dz, r, fi, dfi, D):
     """j's terms of rho_i, d rho_i / d h_i, div v_i and curl v_i (kernel
-    shapes, normalised at the end): sum m_j f(q), sum m_j (d f(q) + q f'(q)),
+    shapes, normalised at the end): sum m_j f(q), sum m_j q f'(q),
     sum m_j f'(q) / r v_ij . r_ij and sum m_j f'(q) / r v_ij x r_ij, q = r / h_i.
     (r = 0, the self term, adds f'(0) = 0 times dx = 0 to the last two.)"""
     q = r * ci[0]
     vr, cx, cy, cz = _velocity_terms(ci, j, dx, dy, dz, D)
     w = mj * dfi / max(r, 1e-300)
     return (
-        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr,
+        s[0] + mj * fi, s[1] + mj * q * dfi, s[2] + w * vr,
         s[3] + w * cx if DIM == 3 else s[3], s[4] + w * cy if DIM == 3 else s[4], s[5] + w * cz if DIM >= 2 else s[5],
     )  # fmt: skip
 
@@ -144,7 +144,7 @@ def density_both(s, ci, i, j, mi, mj, dx, dy, dz, r, fi, dfi, fj, dfj, D):
     qj = r * D[2][j]
     wj = mi * dfj * inv_r
     D[0][j] += mi * fj
-    D[1][j] += mi * (DIM * fj + qj * dfj)
+    D[1][j] += mi * qj * dfj
     D[4][j] += wj * vr
     if DIM == 3:
         D[5][j, 0] += wj * cx
@@ -154,7 +154,7 @@ def density_both(s, ci, i, j, mi, mj, dx, dy, dz, r, fi, dfi, fj, dfj, D):
     q = r * ci[0]
     w = mj * dfi * inv_r
     return (
-        s[0] + mj * fi, s[1] + mj * (DIM * fi + q * dfi), s[2] + w * vr,
+        s[0] + mj * fi, s[1] + mj * q * dfi, s[2] + w * vr,
         s[3] + w * cx if DIM == 3 else s[3], s[4] + w * cy if DIM == 3 else s[4], s[5] + w * cz if DIM >= 2 else s[5],
     )  # fmt: skip
 
@@ -183,7 +183,9 @@ def density_add(i, s, D):
 def density_finish(i, hi, D):
     """rho_i = sigma_d / h_i^d sum_j m_j f(q_ij) (eq. 11),
     d rho_i / d h_i = - sigma_d / h_i^(d+1) sum_j m_j (d f + q f')
-    (the derivative of W = sigma_d h^-d f(r / h) at fixed r), and
+    (the derivative of W = sigma_d h^-d f(r / h) at fixed r; the pair loops
+    sum m_j q f' alone, and d sum_j m_j f, which the density's sum holds
+    already, is added here: two operations fewer a side of a pair), and
     (Monaghan 1992, eqs. 3.2 and 3.3, with grad_i W_ij = dW/dr r_ij / r and
     dW/dr = sigma_d h^-(d+1) f'(q))::
 
@@ -193,8 +195,8 @@ def density_finish(i, hi, D):
     (for an adaptive h both are divided by Omega_i afterwards,
     :func:`grad_h_omega`)."""
     norm = K.sigma(DIM) * D[2][i] ** DIM
+    D[1][i] = -norm * D[2][i] * (DIM * D[0][i] + D[1][i])
     D[0][i] *= norm
-    D[1][i] *= -norm * D[2][i]
     gnorm = norm * D[2][i] / D[0][i]
     D[4][i] *= -gnorm
     D[5][i, 0] *= gnorm
@@ -232,9 +234,10 @@ def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     dp_ = ci[9] - F[10][j] if CONDUCTIVITY else 0.0
     w = min(vr * inv_r, 0.0)  # approaching pairs only
     v_sig = alpha_ij * (0.5 * (ci[5] + c_j) - F[7] * w)
-    pi_ij = -v_sig * w / rho_bar
     fbar = 0.5 * (fi + fj)
-    visc = pi_ij * fbar
+    # Pi_ij F_bar = (-v_sig w / rho_bar) (fi + fj) / 2, whose halves cancel
+    # against rho_bar's: two products fewer
+    visc = -v_sig * w * (fi + fj) / (ci[4] + F[2][j])
     g = ci[3] * fi + pr_j * fj + visc
     du_i = (ci[3] * fi + 0.5 * visc) * vr
     du_j = (pr_j * fj + 0.5 * visc) * vr
