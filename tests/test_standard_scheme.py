@@ -56,6 +56,29 @@ def test_compiled_standard_force_equals_oracle(name, dim, varying_h, pair_once, 
     assert np.abs(acc_o).max() > 0 and np.abs(du_o).max() > 0
 
 
+@pytest.mark.parametrize("pair_once", [False, True])
+def test_standard_force_of_coincident_and_nearly_coincident_pairs_equals_oracle(pair_once, rng):
+    # a pair on top of each other (r = 0) and one 1e-160 apart, where r^2 is
+    # subnormal and 1 / r^2 would overflow (the rows that find partners take
+    # 1 / r as r / r^2): accelerations, du/dt and v_sig stay finite, the
+    # first two equal to the all-pairs form
+    n = 300
+    pos, vel, m, h, u, alpha = _state(rng, n, 2, True, 0.2)
+    pos[1] = pos[0]
+    pos[2:4] = 0.0  # (at the origin, where 1e-160 is representable as an offset)
+    pos[3, 0] = 1e-160
+    kernel = KERNELS["cubic"]
+    params = {"vel": vel, "u": u, "alpha_i": alpha, "eos": "adiabatic", "gamma": 5.0 / 3.0, "alpha": 1.0, "beta": 2.0}
+    perm, p = sph.evaluate(pos, m, h, "cubic", 2, pair_once=pair_once, scheme="standard", standard=params)
+    rho_o = oracle.density(pos, m, h, kernel, 2, 2.0)
+    P_o = (5.0 / 3.0 - 1.0) * rho_o * u
+    cs_o = np.sqrt(5.0 / 3.0 * P_o / rho_o)
+    acc_o, du_o, _ = oracle.standard_force(pos, vel, m, h, P_o, rho_o, cs_o, alpha, 2.0, kernel, 2, 2.0)
+    assert np.isfinite(p.acc).all() and np.isfinite(p.du).all() and np.isfinite(p.vsig).all()
+    np.testing.assert_allclose(p.acc[:, :2], acc_o[perm], rtol=0, atol=1e-12 * np.abs(acc_o).max())
+    np.testing.assert_allclose(p.du, du_o[perm], rtol=0, atol=1e-12 * np.abs(du_o).max())
+
+
 @pytest.mark.parametrize("dim", [1, 2, 3])
 @pytest.mark.parametrize("pair_once", [False, True])
 def test_standard_force_with_large_particles_equals_oracle(dim, pair_once, rng):

@@ -22,8 +22,8 @@ A scheme sees one pair at a time; it never sees cells or threads
   Every density-loop sum of particle i uses h_i only, so the scheme
   normalises once per particle (sigma_d / h_i^d) in ``density_finish``.
 - force loop: the masses, ``dx, dy, dz``, ``r``, ``inv_r = 1 / r`` (0 for
-  r = 0 in effect: r is floored at 1e-300, or inv_r is 0 there, and every
-  term carries a dx),
+  r = 0 in effect: r is floored at 1e-300, or inv_r is 0 where r^2 is,
+  and every term carries a dx),
   ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so that
   grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
   coefficient g of the central pair acceleration,
@@ -713,11 +713,12 @@ def _force_shapes(xi, yi, zi, inv_hi, norm_i, rci2, cutoff, xj, yj, zj, hj, inv_
     if SUM_ALL:
         inv_r = 1.0 / max(r, 1e-300)
     else:
-        # 1 / r2 is divided beside the root, not after it, which takes a
-        # division's latency off the pair's longest chain of arithmetic
-        # (disc2d-full at 1e6: force loop about 5% faster, RESULTS.md,
-        # session 18); within 2 ulp of 1 / r, and 0 for r = 0
-        inv_r = r * (1.0 / r2) if r2 > 0.0 else 0.0
+        # r / r^2: the division follows the root without a max() between
+        # them, one operation off the pair's longest chain of arithmetic
+        # (disc2d-full at 1e6: force loop about 5% faster in one process,
+        # RESULTS.md, session 18); within 2 ulp of 1 / r, finite for every
+        # r^2 > 0 (r >= 2e-162, so r / r^2 < 5e161), 0 for r^2 = 0
+        inv_r = r / r2 if r2 > 0.0 else 0.0
     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
     if not COMPACT:
         fi = fi if r2 < rci2 else 0.0
