@@ -173,16 +173,22 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
     # kept as masks (toystar.sph.build.Traversal.keep_partners): a superset,
     # whose extra pairs add zeros, so the run is the same to the bit as one
     # that finds them afresh; with any growth of h counted (most cells find
-    # their own) the fallback runs too
+    # their own) the fallback runs too. With the pair cache (1 / r and the
+    # kernel gradients of the density loop, for the pairs whose h are
+    # unchanged since; the others afresh) the same to round-off: the two
+    # loops' machine code may round the gradients differently
     from toystar.sph.build import Traversal
 
-    used = []
+    used, stale = [], []
     kept = Traversal._partners_kept
+    keep_use_default = Traversal.KEEP_USE
 
     def spy(self):
-        masks, moff, ok = kept(self)
+        masks, moff, ok, poff, pc, fresh = kept(self)
         used.append((int(ok.sum()), int(ok.size - ok.sum())))
-        return masks, moff, ok
+        if pc.shape[0]:
+            stale.append(int(fresh.size - fresh.sum()))
+        return masks, moff, ok, poff, pc, fresh
 
     def run():
         sim = Simulation(_star(dim, 1500, steps=6, output_every=6, dt=0.002, viscosity="monaghan"))
@@ -192,14 +198,24 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
         return [a[o] for a in (sim.p.pos, sim.p.vel, sim.p.h, sim.p.acc)]
 
     monkeypatch.setattr(Traversal, "_partners_kept", spy)
-    kept_runs = [run()]
+    monkeypatch.setattr(Traversal, "CACHE_BYTES", 10**4)  # (3D's pairs too)
+    cached_runs = [run()]
     assert sum(cells_ok > 0 for cells_ok, _ in used) >= 5  # (not at the start: h there is a first guess)
+    assert len(stale) >= 5 and any(s > 0 for s in stale)  # (the cache, and pairs recomputed)
     monkeypatch.setattr(Traversal, "KEEP_USE", 1.0)
     used.clear()
-    kept_runs.append(run())
+    cached_runs.append(run())
     assert any(off > 0 for _, off in used)
+    monkeypatch.setattr(Traversal, "CACHE_BYTES", 0)
+    stale.clear()
+    kept_runs = []
+    for keep_use in (keep_use_default, 1.0):
+        monkeypatch.setattr(Traversal, "KEEP_USE", keep_use)
+        kept_runs.append(run())
+    assert not stale  # (no cache)
     monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
     afresh = run()
-    for kept_run in kept_runs:
-        for a, b in zip(kept_run, afresh, strict=True):
+    for kept_run, cached_run in zip(kept_runs, cached_runs, strict=True):
+        for a, b, c in zip(kept_run, afresh, cached_run, strict=True):
             np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(c, b, rtol=0, atol=1e-12 * np.abs(b).max())

@@ -109,7 +109,9 @@ def test_one_h_force_loop_reads_the_density_loops_partner_masks(name, dim, schem
     # (toystar.sph.build.Traversal._keep_masks) and the force loop decodes
     # them instead of searching: the same pairs in the same order, so the
     # same accelerations to the bit; and the marks are the pairs within the
-    # radius, counted independently here
+    # radius, counted independently here. With the pair cache (each pair's
+    # 1 / r and kernel gradients from the density loop, whose machine code
+    # may round them differently: Traversal.CACHE_PAIRS) the same to round-off
     from toystar.sph.build import Traversal
 
     n = 2000
@@ -131,23 +133,28 @@ def test_one_h_force_loop_reads_the_density_loops_partner_masks(name, dim, schem
     kept = Traversal._partners_kept
 
     def spy(self):
-        masks, moff, ok = kept(self)
-        seen.append((masks, moff))
-        return masks, moff, ok
+        masks, moff, ok, poff, pc, fresh = kept(self)
+        seen.append((masks, moff, poff, pc))
+        return masks, moff, ok, poff, pc, fresh
 
     monkeypatch.setattr(Traversal, "_partners_kept", spy)
-    marked_run = evaluate()
-    masks, moff = seen[-1]
+    cached_run = evaluate()
+    masks, moff, poff, pc = seen[-1]
     assert masks.shape[0] == 1 and moff[-1] > 0
     marked = int(np.unpackbits(masks[0, : moff[-1]].view(np.uint8)).sum())
     d = pos[:, None, :dim] - pos[None, :, :dim]
     within = (d**2).sum(-1) < (radius * h[0]) ** 2
     assert marked == (within.sum() - n) // 2
+    assert poff[-1] == marked and pc.shape[0] >= marked  # (each pair cached)
+    monkeypatch.setattr(Traversal, "CACHE_BYTES", 0)
+    marked_run = evaluate()
+    assert seen[-1][3].shape[0] == 0  # (masks, no cache)
     monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
     searched_run = evaluate()
     assert seen[-1][0].shape[0] == 0  # (searched afresh)
-    for a, b in zip(marked_run, searched_run, strict=True):
+    for a, b, c in zip(marked_run, searched_run, cached_run, strict=True):
         np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(c, b, rtol=0, atol=1e-13 * np.abs(b).max())
 
 
 def test_pair_once_refuses_what_it_cannot_do(rng):
@@ -212,7 +219,7 @@ def test_report_rows_that_sum_every_candidate_are_vectorised():
     i64 = nt.int64
     rows = {  # (each row's arguments, from its loop's: see traversal.density_pairs and force_pairs)
         "_density_row": (*dp[:9], i64, i64, *dp[9:]),
-        "_force_row": (*fp[:8], fp[9], fp[11], i64, i64, *fp[14:18], *fp[20:23]),
+        "_force_row": (*fp[:8], fp[9], fp[11], i64, i64, *fp[14:18], *fp[20:26]),
     }
     found, masked = {}, {}
     for name, sig in rows.items():

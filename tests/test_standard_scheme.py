@@ -59,9 +59,10 @@ def test_compiled_standard_force_equals_oracle(name, dim, varying_h, pair_once, 
 @pytest.mark.parametrize("pair_once", [False, True])
 def test_standard_force_of_coincident_and_nearly_coincident_pairs_equals_oracle(pair_once, rng):
     # a pair on top of each other (r = 0) and one 1e-160 apart, where r^2 is
-    # subnormal and 1 / r^2 would overflow (the rows that find partners take
-    # 1 / r as r / r^2): accelerations, du/dt and v_sig stay finite, the
-    # first two equal to the all-pairs form
+    # subnormal and 1 / r^2 would overflow (pair-once: 1 / r and the kernel
+    # gradients from the density loop's pair cache, and r = r^2 / r):
+    # accelerations, du/dt and v_sig stay finite, the first two equal to the
+    # all-pairs form
     n = 300
     pos, vel, m, h, u, alpha = _state(rng, n, 2, True, 0.2)
     pos[1] = pos[0]

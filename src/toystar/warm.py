@@ -263,14 +263,14 @@ def _fill_density(self, D, subset=None):
     first of all (called for one row, with the argument types the loop
     passes), so that the run, compiling that loop meanwhile, loads its
     largest part from the cache."""
-    from .sph.build import _NO_LIST, _codegen
+    from .sph.build import _NO_CACHE, _NO_LIST, _codegen
 
     if self.pair_once and not _density_row_done:
         _density_row_done.append(True)
         row = self.loops.density_pairs.py_func.__globals__["_density_row"]
         with _codegen(self.loops.dim, self.loops.sum_all):  # (the LLVM options the loop compiles with)
             row(self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, 0, 0, D,
-                *_NO_LIST, 1.0)  # fmt: skip
+                *_NO_LIST, 1.0, *_NO_CACHE)  # fmt: skip
     for field in D:
         field[...] = 1
 

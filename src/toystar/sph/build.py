@@ -157,6 +157,8 @@ class Loops:
     sum_all: bool = False
     #: :func:`toystar.sph.traversal.mask_layout`
     mask_layout: object = None
+    #: :func:`toystar.sph.traversal.mask_pass`
+    mask_pass: object = None
 
 
 @functools.cache
@@ -208,6 +210,7 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
     return Loops(
         tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag) for k in top),
         compact=consts["COMPACT"], sum_all=consts["SUM_ALL"], mask_layout=compiled["mask_layout"],
+        mask_pass=compiled["mask_pass"],
     )  # fmt: skip
 
 
@@ -290,6 +293,8 @@ def _codegen(dim, sum_all=False):
 #: no kept partners (Traversal.keep_partners)
 _NO_LIST = (np.empty((0, 1), dtype=np.uint32), np.empty(0, dtype=np.uint32))
 _NO_CELLS = np.empty(0, dtype=np.bool_)
+#: no pair cache (Traversal.keep_partners): the offsets and a cache of no rows
+_NO_CACHE = (np.zeros(1, dtype=np.int64), np.empty((0, 1)))
 
 
 class Traversal:
@@ -328,7 +333,9 @@ class Traversal:
         self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
-        self._masks = None  # [masks, cell offsets, filled, the h they were found with]: keep_partners
+        # [masks, cell offsets, filled, the h they were found with, the pair
+        # cache's offsets, the pair cache, the store]: keep_partners
+        self._masks = None
 
     def with_h(self, h, changed=None):
         """The same grid and arrays with new smoothing lengths ``h`` (the
@@ -354,6 +361,12 @@ class Traversal:
     #: margin far above rounding)
     KEEP_GROW = 1.02
     KEEP_USE = 1.01
+    #: the density loop keeps each pair's 1 / r and kernel gradients for the
+    #: force loop (:func:`toystar.sph.traversal._density_row`) where they
+    #: take at most this many bytes a particle (3 doubles a pair with a
+    #: per-particle h, 2 with one h: 16 and 24 pairs a particle; disc2d-full
+    #: has 9): 0 keeps none
+    CACHE_BYTES = 384
 
     def keep_partners(self, store):
         """Have the next full density sweep of the pair-once loops that find
@@ -390,22 +403,38 @@ class Traversal:
         masks = store.get("pmask")
         if masks is None or masks.shape[1] < total:
             masks = store["pmask"] = np.empty((1, total + total // 8 + 64), dtype=np.uint32)
-        self._masks = [masks, moff, False, None if lp.uniform else self.h.copy()]
+        poff = store.get("poff")
+        if poff is None or poff.shape != (len(self.x) + 1,):
+            poff = store["poff"] = np.empty(len(self.x) + 1, dtype=np.int64)
+        self._masks = [masks, moff, False, None if lp.uniform else self.h.copy(), poff, _NO_CACHE[1], store]
+
+    def _pair_cache(self, pairs):
+        """The pair cache for ``pairs`` pairs (2 columns with one h, 3 with
+        a per-particle h; from the store, grown as needed), or none where it
+        would take more than :attr:`CACHE_BYTES` a particle."""
+        rows = 2 if self.loops.uniform else 3
+        if pairs == 0 or 8 * rows * pairs > self.CACHE_BYTES * len(self.x):
+            return _NO_CACHE[1]
+        store = self._masks[6]
+        pc = store.get("pcache")
+        if pc is None or pc.shape[1] != rows or pc.shape[0] < pairs:
+            pc = store["pcache"] = np.empty((pairs + pairs // 8 + 64, rows))
+        return pc
 
     def _partners_kept(self):
         """The kept partners for the force loop and, with a per-particle h,
         the cells that may use them (:meth:`keep_partners`), or empty arrays
         where none were kept."""
         if self._masks is None or not self._masks[2]:
-            return (*_NO_LIST, _NO_CELLS)
-        masks, moff, _, h_kept = self._masks
+            return (*_NO_LIST, _NO_CELLS, *_NO_CACHE, _NO_CELLS)
+        masks, moff, _, h_kept, poff, pc, _ = self._masks
         if h_kept is None:
-            return masks, moff, _NO_CELLS
+            return masks, moff, _NO_CELLS, poff, pc, _NO_CELLS
         ok = np.ones(len(self.start) - 1, dtype=np.bool_)
         clear_around_grown(
             self.x, self.y, self.z, self.h, h_kept, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
         )
-        return masks, moff, ok
+        return masks, moff, ok, poff, pc, np.equal(self.h, h_kept)
 
     def large_grid(self):
         """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`)
@@ -430,10 +459,17 @@ class Traversal:
             lp.density_subset(subset, *args, self.reach, self.hcut, D)
         elif self.pair_once:
             plist, pcount = _NO_LIST if self._masks is None else self._masks[:2]
+            poff, pc = _NO_CACHE
             grow2 = 1.0 if self.loops.uniform or self._masks is None else self.KEEP_GROW**2
+            if self._masks is not None:  # the masks first, then the pair terms walk them
+                poff = self._masks[4]
+                pairs = lp.mask_pass(
+                    self.x, self.y, self.z, self.h, self.cutoff, self.start, self.nc, plist, pcount, grow2, poff
+                )
+                pc = self._masks[5] = self._pair_cache(int(pairs))
             lp.density_pairs(
                 self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D,
-                plist, pcount, grow2,
+                plist, pcount, grow2, poff, pc,
             )  # fmt: skip
             if self._masks is not None:
                 self._masks[2] = True  # (filled: the force loop may read them)

@@ -22,8 +22,7 @@ A scheme sees one pair at a time; it never sees cells or threads
   Every density-loop sum of particle i uses h_i only, so the scheme
   normalises once per particle (sigma_d / h_i^d) in ``density_finish``.
 - force loop: the masses, ``dx, dy, dz``, ``r``, ``inv_r = 1 / r`` (0 for
-  r = 0 in effect: r is floored at 1e-300, or inv_r is 0 where r^2 is,
-  and every term carries a dx),
+  r = 0 in effect: r is floored at 1e-300, and every term carries a dx),
   ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so that
   grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
   coefficient g of the central pair acceleration,
@@ -544,7 +543,7 @@ def _density_shapes(xi, yi, zi, inv_hi, rci2, cutoff, xj, yj, zj, hj, inv_hj):
     return dx, dy, dz, r, fi, dfi, fj, dfj
 
 
-def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount, grow2):
+def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount, grow2, poff, pc):
     """Each pair once for the particles of row (a, b): the scheme's density
     terms of both particles (W(r, h_i) for i, W(r, h_j) for j), each side's
     kernel cut at ``cutoff`` times its own h (a compact kernel vanishes
@@ -561,8 +560,16 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
     (1, words) the masks, ``pcount`` the cells' first words (see
     :func:`mask_layout`).
     The partners past the radius add zeros (each side's kernel vanishes or
-    is cut past its own radius)."""
+    is cut past its own radius).
+
+    With the masks and a pair cache ``pc`` (rows: at least ``poff[-1]``),
+    each pair's 1 / r, F_i and F_j (dW/dr / r of each side, as
+    :func:`_force_shapes` gives them; F_j only with a per-particle h) go to
+    row ``poff[i]`` + k for i's k-th partner: the force loop takes them
+    where neither h has changed since (:func:`_force_row`)."""
     row = (a * nc[1] + b) * nc[2]
+    cache = pc.shape[0] > 0
+    sig = K.sigma(DIM)
     search = not SUM_ALL and pcount.shape[0] == 0  # (partners found here, into buf)
     buf = np.empty(256 if search else 0, dtype=np.uint32)
     for c in range(nc[2]):
@@ -597,6 +604,8 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                     l0 = end - first - 1
                     w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
                     head = True
+                    p = poff[i] if cache else 0
+                    norm_i = sig * inv_hi ** (DIM + 1)
                     for j0, j1 in spans:
                         nw = _words(l0 if head else max(j1 - j0, 0))
                         for q in range(nw):  # (the own-row span's words past this particle's: 0)
@@ -608,6 +617,13 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                                     xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
                                 )
                                 s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
+                                if cache:  # (1 / r as _force_shapes has it)
+                                    inv_r = 1.0 / max(r, 1e-300)
+                                    pc[p, 0] = inv_r
+                                    pc[p, 1] = norm_i * dfi * inv_r
+                                    if not UNIFORM_H:
+                                        pc[p, 2] = sig * inv_h[j] ** (DIM + 1) * dfj * inv_r
+                                    p += 1
                                 word &= word - np.uint64(1)
                         w += nw
                         head = False
@@ -622,17 +638,29 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
             S.density_add(i, s, D)
 
 
-def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2):
+def _popcount(word):
+    """Set bits of a 32-bit ``word`` (held in a uint64): the SWAR count,
+    which LLVM compiles to one popcnt."""
+    v = word - ((word >> np.uint64(1)) & np.uint64(0x55555555))
+    v = (v & np.uint64(0x33333333)) + ((v >> np.uint64(2)) & np.uint64(0x33333333))
+    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F)
+    return ((v * np.uint64(0x01010101)) & np.uint64(0xFFFFFFFF)) >> np.uint64(24)
+
+
+def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
     """The mask words (:func:`_mask_word`) of every particle of row (a, b)
-    into ``plist`` at the offsets of ``pcount`` (:func:`mask_layout`): the
-    first pass of :func:`density_pairs` when partners are kept.
+    into ``plist`` at the offsets of ``pcount`` (:func:`mask_layout`), for
+    :func:`mask_pass`, which runs before :func:`density_pairs` when
+    partners are kept.
 
     A pass of its own, before the pair terms, not interleaved with them:
     each word is then found by a short loop without the pair terms' long
     chains of arithmetic in flight, and the rows' pair terms walk set bits
     as the force loop does (disc2d-full at N = 1e6, 2 threads: density loop
     about 10% faster, benchmarks/RESULTS.md, session 18). Every particle
-    writes only its own words, so all rows run in parallel."""
+    writes only its own words, so all rows run in parallel. Particle i's
+    partners (set bits) go to ``poff[i + 1]`` (:func:`mask_pass` sums them
+    into the offsets of the pair cache)."""
     row = (a * nc[1] + b) * nc[2]
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
@@ -650,13 +678,35 @@ def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2):
                 spans = ((i + 1, end), s1)
             w = np.int64(pcount[row + c]) + (i - first) * per
             head = True
+            bits = np.uint64(0)
             for j0, j1 in spans:
                 nw = _words(l0 if head else max(j1 - j0, 0))
                 for q in range(nw):  # (the own-row span's words past this particle's: 0)
                     k0 = j0 + 32 * q
-                    plist[0, w + q] = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
+                    word = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
+                    plist[0, w + q] = word
+                    bits += _popcount(word)
                 w += nw
                 head = False
+            poff[i + 1] = bits
+
+
+def mask_pass(x, y, z, h, cutoff, start, nc, plist, pcount, grow2, poff):
+    """The kept partners' mask words of every particle (:func:`_mask_row`,
+    all rows at once, in parallel) into ``plist`` at the offsets of
+    ``pcount``, and into ``poff`` (N + 1,) the offsets of each particle's
+    pairs in the pair cache (:func:`_density_row`): particle i's pairs are
+    ``poff[i]`` .. ``poff[i + 1]`` - 1, in the order of its set bits.
+    Returns the pairs in all. Called before :func:`density_pairs`, which then
+    walks the masks (:meth:`toystar.sph.build.Traversal.keep_partners`)."""
+    for t in prange(nc[0] * nc[1]):
+        _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, grow2, poff)
+    total = np.int64(0)
+    poff[0] = 0
+    for i in range(1, poff.shape[0]):
+        total += poff[i]
+        poff[i] = total
+    return total
 
 
 def _density_self(i, m, f0, df0, D):
@@ -666,7 +716,7 @@ def _density_self(i, m, f0, df0, D):
     S.density_add(i, s, D)
 
 
-def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, grow2):
+def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, grow2, poff, pc):
     """Density loop, each pair once (a compact kernel, or one cut at
     ``cutoff`` h; cells at least as wide as the radius of every small
     particle). The pair r = 0 of a particle
@@ -676,16 +726,14 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, gro
     driver :class:`toystar.sph.build.Traversal` calls); their terms for the
     small particles are right already, since every pair within a small
     particle's support is in its stencil. ``plist``, ``pcount``, ``grow2``:
-    the partners kept (:func:`_density_row`), whose mask words are found
-    first, for all rows at once (:func:`_mask_row`)."""
+    the partners kept (:func:`_density_row`), whose mask words
+    :func:`mask_pass` found before; ``poff``, ``pc``: the pair cache the rows
+    fill (:func:`_density_row`; ``pc`` of no rows: none)."""
     n = x.shape[0]
     f0 = K.f(0.0, DIM)
     df0 = K.df(0.0, DIM)
     for i in prange(n):
         _density_self(np.int64(i), m, f0, df0, D)
-    if not SUM_ALL and pcount.shape[0] > 0:
-        for t in prange(nc[0] * nc[1]):
-            _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, grow2)
     outer = 0 if DIM == 3 else 1
     for colour in range(2):
         count = (nc[outer] - colour + 1) // 2
@@ -693,10 +741,10 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, gro
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D, plist, pcount, grow2)
+                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D, plist, pcount, grow2, poff, pc)
             else:
                 for a in range(nc[0]):
-                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D, plist, pcount, grow2)
+                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D, plist, pcount, grow2, poff, pc)
     for i in prange(n):
         S.density_finish(i, h[i], D)
 
@@ -710,15 +758,7 @@ def _force_shapes(xi, yi, zi, inv_hi, norm_i, rci2, cutoff, xj, yj, zj, hj, inv_
     dz = zi - zj if DIM == 3 else 0.0
     r2 = dx * dx + dy * dy + dz * dz
     r = math.sqrt(r2)
-    if SUM_ALL:
-        inv_r = 1.0 / max(r, 1e-300)
-    else:
-        # r / r^2: the division follows the root without a max() between
-        # them, one operation off the pair's longest chain of arithmetic
-        # (disc2d-full at 1e6: force loop about 5% faster in one process,
-        # RESULTS.md, session 18); within 2 ulp of 1 / r, finite for every
-        # r^2 > 0 (r >= 2e-162, so r / r^2 < 5e161), 0 for r^2 = 0
-        inv_r = r / r2 if r2 > 0.0 else 0.0
+    inv_r = 1.0 / max(r, 1e-300)
     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
     if not COMPACT:
         fi = fi if r2 < rci2 else 0.0
@@ -747,7 +787,7 @@ def _force_apply(g, mi, mj, dx, dy, dz, sx, sy, sz, j, ax, ay, az):
     return sx, sy, sz
 
 
-def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az, plist, pcount, ok):
+def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, az, plist, pcount, ok, poff, pc, fresh):
     """Each pair once for the pairs of row (a, b) (the blocks of
     :func:`_cell_spans`): the scheme's force terms, the pair acceleration added to i and,
     with m_i for m_j, taken from j; each side's kernel gradient cut at
@@ -757,8 +797,14 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     as masks (``plist``, ``pcount``: :func:`mask_layout`; a superset with a
     per-particle h, see :func:`_density_row`), found by the set bits in
     order, in every cell with one h and in the cells c with ``ok[c]`` with
-    a per-particle h; else those of :func:`_partners`."""
+    a per-particle h; else those of :func:`_partners`. With the masks, a
+    pair's 1 / r, F_i and F_j come from the density loop's pair cache ``pc``
+    (:func:`_density_row`; no rows: none) where both particles are
+    ``fresh`` (their h unchanged since; every particle with one h), and
+    r = r^2 / r: the root, the division and the two kernel gradients are
+    not evaluated again."""
     sig = K.sigma(DIM)
+    cache = pc.shape[0] > 0
     row = (a * nc[1] + b) * nc[2]
     buf = np.empty(0 if SUM_ALL else 256, dtype=np.uint32)
     for c in range(nc[2]):
@@ -797,14 +843,26 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                 l0 = end - first - 1
                 w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
                 head = True
+                p = poff[i] if cache else 0
+                fresh_i = cache and (UNIFORM_H or fresh[i])
                 for j0, j1 in spans:
                     for q in range(_words(max(j1 - j0, 0))):
                         word = np.uint64(plist[0, w + q])
                         while word != np.uint64(0):
                             j = np.uint64(j0 + 32 * q) + trailing_zeros(word)
-                            dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
-                                xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
-                            )
+                            if fresh_i and (UNIFORM_H or fresh[j]):
+                                dx = xi - x[j]
+                                dy = yi - y[j] if DIM >= 2 else 0.0
+                                dz = zi - z[j] if DIM == 3 else 0.0
+                                inv_r = pc[p, 0]
+                                r = (dx * dx + dy * dy + dz * dz) * inv_r
+                                fi = pc[p, 1]
+                                fj = fi if UNIFORM_H else pc[p, 2]
+                            else:
+                                dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
+                                    xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
+                                )
+                            p += 1
                             g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
                             sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
                             word &= word - np.uint64(1)
@@ -826,8 +884,9 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
 
 
 def force_pairs(
-    x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, copy, acc, plist, pcount, ok
-):
+    x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, large, B, F, ax, ay, az, copy, acc, plist, pcount, ok,
+    poff, pc, fresh,
+):  # fmt: skip
     """Force loop, each pair once for the pairs within each particle's block
     (:func:`_in_block`); then the pairs across it, which have a large
     particle (``large``: h > ``hcut``), each side gathering its own
@@ -838,7 +897,9 @@ def force_pairs(
     into ``acc`` (N, 3) at the end, else they are the columns of ``acc``.
     ``plist``, ``pcount``, ``ok``: the density loop's masks
     (:func:`mask_layout`; empty: none) and, with a per-particle h, the
-    cells that take them (:func:`_force_row`)."""
+    cells that take them (:func:`_force_row`); ``poff``, ``pc``, ``fresh``:
+    the density loop's pair cache and the particles whose h has not changed
+    since (:func:`_force_row`)."""
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
@@ -852,10 +913,16 @@ def force_pairs(
             u = colour + 2 * t
             if outer == 0:
                 for b in range(nc[1]):
-                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az, plist, pcount, ok)
+                    _force_row(
+                        x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az,
+                        plist, pcount, ok, poff, pc, fresh,
+                    )  # fmt: skip
             else:
                 for a in range(nc[0]):
-                    _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az, plist, pcount, ok)
+                    _force_row(
+                        x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az,
+                        plist, pcount, ok, poff, pc, fresh,
+                    )  # fmt: skip
     if not UNIFORM_H and large.shape[0] > 0:
         mark = B[6]
         # (two large particles may flag the same j from different threads:
@@ -898,7 +965,9 @@ TEMPLATES = {
     "_mask_word": "inline",
     "_partners": "inline",
     "_density_shapes": "inline",
+    "_popcount": "inline",
     "_mask_row": "row_sum",
+    "mask_pass": "parallel",
     "_density_row": "row_sum",
     "density_pairs": "parallel_sum",
     "_force_shapes": "inline",
