@@ -171,12 +171,14 @@ def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):
 def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, monkeypatch):
     # the force loop takes the pair-once partners the first density sweep
     # kept as masks (toystar.sph.build.Traversal.keep_partners): a superset,
-    # whose extra pairs add zeros, so the run is the same to the bit as one
-    # that finds them afresh; with any growth of h counted (most cells find
-    # their own) the fallback runs too. With the pair cache (1 / r and the
-    # kernel gradients of the density loop, for the pairs whose h are
-    # unchanged since; the others afresh) the same to round-off: the two
-    # loops' machine code may round the gradients differently
+    # whose extra pairs add zeros, so the run is the same as one that finds
+    # them afresh, to round-off (the same pairs in the same order, but the
+    # two paths are compiled apart and may contract the kernel gradients'
+    # products differently: 1e-16 in 2D; a missing pair would show at 1e-3);
+    # with any growth of h counted (most cells find their own) the fallback
+    # runs too. With the pair cache (1 / r and the kernel gradients of the
+    # density loop, for the pairs whose h are unchanged since; the others
+    # afresh) the same to round-off
     from toystar.sph.build import Traversal
 
     used, stale = [], []
@@ -198,10 +200,12 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
         return [a[o] for a in (sim.p.pos, sim.p.vel, sim.p.h, sim.p.acc)]
 
     monkeypatch.setattr(Traversal, "_partners_kept", spy)
-    monkeypatch.setattr(Traversal, "CACHE_BYTES", 10**4)  # (3D's pairs too)
     cached_runs = [run()]
     assert sum(cells_ok > 0 for cells_ok, _ in used) >= 5  # (not at the start: h there is a first guess)
-    assert len(stale) >= 5 and any(s > 0 for s in stale)  # (the cache, and pairs recomputed)
+    if dim == 2:  # (the cache, and pairs recomputed; none in 3D: traversal.PAIR_CACHE)
+        assert len(stale) >= 5 and any(s > 0 for s in stale)
+    else:
+        assert not stale
     monkeypatch.setattr(Traversal, "KEEP_USE", 1.0)
     used.clear()
     cached_runs.append(run())
@@ -217,5 +221,5 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
     afresh = run()
     for kept_run, cached_run in zip(kept_runs, cached_runs, strict=True):
         for a, b, c in zip(kept_run, afresh, cached_run, strict=True):
-            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
             np.testing.assert_allclose(c, b, rtol=0, atol=1e-12 * np.abs(b).max())

@@ -145,7 +145,10 @@ def test_one_h_force_loop_reads_the_density_loops_partner_masks(name, dim, schem
     d = pos[:, None, :dim] - pos[None, :, :dim]
     within = (d**2).sum(-1) < (radius * h[0]) ** 2
     assert marked == (within.sum() - n) // 2
-    assert poff[-1] == marked and pc.shape[0] >= marked  # (each pair cached)
+    if dim <= 2:  # (each pair cached; in 3D none: toystar.sph.traversal.PAIR_CACHE)
+        assert poff[-1] == marked and pc.shape[0] >= marked
+    else:
+        assert pc.shape[0] == 0
     monkeypatch.setattr(Traversal, "CACHE_BYTES", 0)
     marked_run = evaluate()
     assert seen[-1][3].shape[0] == 0  # (masks, no cache)

@@ -10,6 +10,7 @@ results are bit-identical at any thread count.
 """
 
 import numba
+import numba.extending
 
 # no_cfunc_wrapper: the loops are never called as C callbacks, and the
 # wrapper costs compile time for every function
@@ -24,6 +25,19 @@ pjit_sum = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=SUM_FLAGS, nog
 jit_sum = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=SUM_FLAGS, nogil=True)
 inline = numba.njit(cache=True, no_cfunc_wrapper=True, fastmath=False, inline="always")
 prange = numba.prange
+
+
+@numba.extending.intrinsic
+def popcount(typingctx, word):
+    """Set bits of an integer ``word`` (LLVM's ctpop: one instruction on a
+    CPU with popcnt), for compiled code."""
+    if not isinstance(word, numba.types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.ctpop(args[0])
+
+    return word(word), codegen
 
 
 def _noalias_option() -> bool:

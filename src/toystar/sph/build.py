@@ -155,6 +155,9 @@ class Loops:
     compact: bool = True
     #: the pair-once rows sum every candidate (toystar.sph.traversal.SUM_ALL)
     sum_all: bool = False
+    #: the density loop may keep a pair cache for the force loop
+    #: (toystar.sph.traversal.PAIR_CACHE)
+    pair_cache: bool = False
     #: :func:`toystar.sph.traversal.mask_layout`
     mask_layout: object = None
     #: :func:`toystar.sph.traversal.mask_pass`
@@ -188,6 +191,7 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         "SUM_ALL": bool(uniform_h) and kernel.support is not None and getattr(scheme_module, "CHEAP_PAIRS", True),
         **{name: bool(value) for name, value in options},
     }
+    consts["PAIR_CACHE"] = not consts["SUM_ALL"] and consts["DIM"] <= 2
     folded = "_tf" if _folds(dim, consts["SUM_ALL"]) else ""  # (its own cache entries: see TAIL_FOLDING)
     tag = f"{scheme_name}_{kernel_name}_{dim}d_{'uh' if uniform_h else 'vh'}{switched}{folded}_{digest}"
     # the scheme: its marked functions, compiled against each other
@@ -209,7 +213,8 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
     top = ("density_gather", "density_subset", "force_gather", "density_pairs", "force_pairs")
     return Loops(
         tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag) for k in top),
-        compact=consts["COMPACT"], sum_all=consts["SUM_ALL"], mask_layout=compiled["mask_layout"],
+        compact=consts["COMPACT"], sum_all=consts["SUM_ALL"], pair_cache=consts["PAIR_CACHE"],
+        mask_layout=compiled["mask_layout"],
         mask_pass=compiled["mask_pass"],
     )  # fmt: skip
 
@@ -413,7 +418,7 @@ class Traversal:
         a per-particle h; from the store, grown as needed), or none where it
         would take more than :attr:`CACHE_BYTES` a particle."""
         rows = 2 if self.loops.uniform else 3
-        if pairs == 0 or 8 * rows * pairs > self.CACHE_BYTES * len(self.x):
+        if not self.loops.pair_cache or pairs == 0 or 8 * rows * pairs > self.CACHE_BYTES * len(self.x):
             return _NO_CACHE[1]
         store = self._masks[6]
         pc = store.get("pcache")

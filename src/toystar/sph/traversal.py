@@ -22,7 +22,8 @@ A scheme sees one pair at a time; it never sees cells or threads
   Every density-loop sum of particle i uses h_i only, so the scheme
   normalises once per particle (sigma_d / h_i^d) in ``density_finish``.
 - force loop: the masses, ``dx, dy, dz``, ``r``, ``inv_r = 1 / r`` (0 for
-  r = 0 in effect: r is floored at 1e-300, and every term carries a dx),
+  r = 0 in effect: r is floored at 1e-300, or inv_r is 0 where r^2 is,
+  and every term carries a dx),
   ``Fi = dW/dr(r, h_i) / r`` and ``Fj = dW/dr(r, h_j) / r``, so that
   grad_i W(r_ij, h) = F (r_i - r_j). The scheme returns the symmetric
   coefficient g of the central pair acceleration,
@@ -63,7 +64,7 @@ import math
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from .._numba import prange
+from .._numba import popcount, prange
 from ..neighbours.cells import SUBDIVISION, box, cell_of, grid_point, stencil
 
 # Bound by toystar.sph.build for each compiled copy (see the module docstring).
@@ -77,6 +78,12 @@ UNIFORM_H = False
 #: support zeros, in loops without a branch); else they find each
 #: particle's partners first
 SUM_ALL = False
+#: the rows that walk kept masks keep each pair's 1 / r and kernel gradients
+#: from the density loop for the force loop (:func:`_density_row`): in 1D
+#: and 2D (in 3D the pairs are many, 30 a particle with the cubic, the
+#: cache would take more memory than :class:`toystar.sph.build.Traversal`
+#: allows, and the code for it slowed the rows without it)
+PAIR_CACHE = False
 
 
 def _reach(hi, cutoff, cs, reach, hcut):
@@ -568,7 +575,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
     row ``poff[i]`` + k for i's k-th partner: the force loop takes them
     where neither h has changed since (:func:`_force_row`)."""
     row = (a * nc[1] + b) * nc[2]
-    cache = pc.shape[0] > 0
+    cache = PAIR_CACHE and pc.shape[0] > 0
     sig = K.sigma(DIM)
     search = not SUM_ALL and pcount.shape[0] == 0  # (partners found here, into buf)
     buf = np.empty(256 if search else 0, dtype=np.uint32)
@@ -617,7 +624,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                                     xi, yi, zi, inv_hi, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
                                 )
                                 s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
-                                if cache:  # (1 / r as _force_shapes has it)
+                                if cache:  # (1 / r as the scheme's density terms have it)
                                     inv_r = 1.0 / max(r, 1e-300)
                                     pc[p, 0] = inv_r
                                     pc[p, 1] = norm_i * dfi * inv_r
@@ -636,15 +643,6 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                         )
                         s = S.density_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, fi, dfi, fj, dfj, D)
             S.density_add(i, s, D)
-
-
-def _popcount(word):
-    """Set bits of a 32-bit ``word`` (held in a uint64): the SWAR count,
-    which LLVM compiles to one popcnt."""
-    v = word - ((word >> np.uint64(1)) & np.uint64(0x55555555))
-    v = (v & np.uint64(0x33333333)) + ((v >> np.uint64(2)) & np.uint64(0x33333333))
-    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F)
-    return ((v * np.uint64(0x01010101)) & np.uint64(0xFFFFFFFF)) >> np.uint64(24)
 
 
 def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
@@ -685,10 +683,12 @@ def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
                     k0 = j0 + 32 * q
                     word = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
                     plist[0, w + q] = word
-                    bits += _popcount(word)
+                    if PAIR_CACHE:
+                        bits += popcount(word)
                 w += nw
                 head = False
-            poff[i + 1] = bits
+            if PAIR_CACHE:
+                poff[i + 1] = bits
 
 
 def mask_pass(x, y, z, h, cutoff, start, nc, plist, pcount, grow2, poff):
@@ -697,11 +697,13 @@ def mask_pass(x, y, z, h, cutoff, start, nc, plist, pcount, grow2, poff):
     ``pcount``, and into ``poff`` (N + 1,) the offsets of each particle's
     pairs in the pair cache (:func:`_density_row`): particle i's pairs are
     ``poff[i]`` .. ``poff[i + 1]`` - 1, in the order of its set bits.
-    Returns the pairs in all. Called before :func:`density_pairs`, which then
+    Returns the pairs in all (0 and no offsets without ``PAIR_CACHE``). Called before :func:`density_pairs`, which then
     walks the masks (:meth:`toystar.sph.build.Traversal.keep_partners`)."""
     for t in prange(nc[0] * nc[1]):
         _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, grow2, poff)
     total = np.int64(0)
+    if not PAIR_CACHE:  # (no cache: no offsets)
+        return total
     poff[0] = 0
     for i in range(1, poff.shape[0]):
         total += poff[i]
@@ -758,7 +760,16 @@ def _force_shapes(xi, yi, zi, inv_hi, norm_i, rci2, cutoff, xj, yj, zj, hj, inv_
     dz = zi - zj if DIM == 3 else 0.0
     r2 = dx * dx + dy * dy + dz * dz
     r = math.sqrt(r2)
-    inv_r = 1.0 / max(r, 1e-300)
+    if SUM_ALL:
+        inv_r = 1.0 / max(r, 1e-300)
+    else:
+        # r / r^2: the division follows the root without a max() between
+        # them, one operation off the pair's longest chain of arithmetic
+        # (disc2d-full at 1e6: force loop about 5% faster in one process,
+        # RESULTS.md, session 18); within 2 ulp of 1 / r (and of the pair
+        # cache's, :func:`_density_row`), finite for every r^2 > 0
+        # (r >= 2e-162, so r / r^2 < 5e161), 0 for r^2 = 0
+        inv_r = r / r2 if r2 > 0.0 else 0.0
     fi = norm_i * K.df(r * inv_hi, DIM) * inv_r
     if not COMPACT:
         fi = fi if r2 < rci2 else 0.0
@@ -804,7 +815,7 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
     r = r^2 / r: the root, the division and the two kernel gradients are
     not evaluated again."""
     sig = K.sigma(DIM)
-    cache = pc.shape[0] > 0
+    cache = PAIR_CACHE and pc.shape[0] > 0
     row = (a * nc[1] + b) * nc[2]
     buf = np.empty(0 if SUM_ALL else 256, dtype=np.uint32)
     for c in range(nc[2]):
@@ -965,7 +976,6 @@ TEMPLATES = {
     "_mask_word": "inline",
     "_partners": "inline",
     "_density_shapes": "inline",
-    "_popcount": "inline",
     "_mask_row": "row_sum",
     "mask_pass": "parallel",
     "_density_row": "row_sum",
