@@ -192,8 +192,9 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
             stale.append(int(fresh.size - fresh.sum()))
         return masks, moff, ok, poff, pc, fresh
 
-    def run():
-        sim = Simulation(_star(dim, 1500, steps=6, output_every=6, dt=0.002, viscosity="monaghan"))
+    def run(pair_cache=Traversal.CACHE_BYTES):
+        cfg = _star(dim, 1500, steps=6, output_every=6, dt=0.002, viscosity="monaghan", pair_cache=pair_cache)
+        sim = Simulation(cfg)
         for _ in range(6):
             sim.advance()
         o = np.argsort(sim.p.ids)
@@ -210,14 +211,13 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
     used.clear()
     cached_runs.append(run())
     assert any(off > 0 for _, off in used)
-    monkeypatch.setattr(Traversal, "CACHE_BYTES", 0)
     stale.clear()
     kept_runs = []
     for keep_use in (keep_use_default, 1.0):
         monkeypatch.setattr(Traversal, "KEEP_USE", keep_use)
-        kept_runs.append(run())
+        kept_runs.append(run(pair_cache=0))  # (the run file's pair_cache = 0: none)
     assert not stale  # (no cache)
-    monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
+    monkeypatch.setattr(Traversal, "keep_partners", lambda self, store, cache_bytes=None: None)
     afresh = run()
     for kept_run, cached_run in zip(kept_runs, cached_runs, strict=True):
         for a, b, c in zip(kept_run, afresh, cached_run, strict=True):

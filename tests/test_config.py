@@ -148,6 +148,8 @@ CATALOGUE = [
     ("dim = 2\n[[body]\nn_particles = 3\n", ["malformed TOML", "line 2", "column"]),
     ('dim = "2\n', ["malformed TOML", "line 1"]),
     ("dim = 2\ndim = 3\n", ["malformed TOML", "line 2"]),
+    (_with("pair_cache = -1"), ["'pair_cache'", "-1", "greater than or equal to 0"]),
+    (_with("pair_cache = 100000"), ["'pair_cache'", "100000", "less than or equal to 4096"]),
 ]
 
 
@@ -238,3 +240,11 @@ def test_touching_boxes_do_not_overlap_but_overlapping_ones_do():
         loads_config(
             BOX + second.replace("lower = [0.0, 0.0]", "lower = [-0.1, 0.0]").replace("cubic", "random"), "box.toml"
         )
+
+
+def test_the_pair_cache_default_is_the_traversals():
+    # the run file's default budget is the one the Python API's traversals use
+    from toystar.config import RunConfig
+    from toystar.sph.build import Traversal
+
+    assert RunConfig.model_fields["pair_cache"].default == Traversal.CACHE_BYTES

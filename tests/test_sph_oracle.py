@@ -111,7 +111,7 @@ def test_one_h_force_loop_reads_the_density_loops_partner_masks(name, dim, schem
     # same accelerations to the bit; and the marks are the pairs within the
     # radius, counted independently here. With the pair cache (each pair's
     # 1 / r and kernel gradients from the density loop, whose machine code
-    # may round them differently: Traversal.CACHE_PAIRS) the same to round-off
+    # may round them differently: Traversal.CACHE_BYTES) the same to round-off
     from toystar.sph.build import Traversal
 
     n = 2000
@@ -152,7 +152,7 @@ def test_one_h_force_loop_reads_the_density_loops_partner_masks(name, dim, schem
     monkeypatch.setattr(Traversal, "CACHE_BYTES", 0)
     marked_run = evaluate()
     assert seen[-1][3].shape[0] == 0  # (masks, no cache)
-    monkeypatch.setattr(Traversal, "keep_partners", lambda self, store: None)
+    monkeypatch.setattr(Traversal, "keep_partners", lambda self, store, cache_bytes=None: None)
     searched_run = evaluate()
     assert seen[-1][0].shape[0] == 0  # (searched afresh)
     for a, b, c in zip(marked_run, searched_run, cached_run, strict=True):

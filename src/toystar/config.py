@@ -233,6 +233,16 @@ class RunConfig(BaseModel):
         3.0,
         description=('radius, in units of h, where the Gaussian is cut with `neighbours = "cells"`'),
     )
+    pair_cache: Annotated[int, Field(ge=0, le=4096)] = Field(
+        384,
+        description=(
+            "bytes a particle that the pair cache may take, in [0, 4096]: in 1D and 2D, where the loops find "
+            "each particle's partners (the standard scheme, an adaptive h, the cut Gaussian), the density loop "
+            "keeps each pair's 1 / r and kernel gradients for the force loop (16 bytes a pair with one h, 24 with "
+            "an adaptive h), and skips it where it would take more; 0 = none (less memory, a slower force loop; "
+            "results equal to round-off)"
+        ),
+    )
     integrator: str = Field(
         "leapfrog",
         description=("time integrator (kick-drift-kick leapfrog, second order)"),

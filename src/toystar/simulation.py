@@ -258,7 +258,7 @@ class Simulation:
             self.scheme.forces(t, p, self._work, self.cfg, adaptive=True, dt=2.0 * lag)
         else:
             t = self._traversal(p, self.cell_size(p))
-            t.keep_partners(self._work)  # (a cut kernel's, for the force loop)
+            t.keep_partners(self._work, self.cfg.pair_cache)  # (a cut kernel's, for the force loop)
             if self.scheme_name == "standard":  # (2 lag: the time since the last evaluation)
                 self.scheme.accelerate(t, p, self._work, self.cfg, dt=2.0 * lag)
             else:
@@ -308,7 +308,7 @@ class Simulation:
         if dt > 0.0 and p.divv is not None:
             _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
         t = self._traversal(p, self.cell_size(p))
-        t.keep_partners(self._work)  # (for the force loop)
+        t.keep_partners(self._work, self.cfg.pair_cache)  # (for the force loop)
         # each particle's bracket of the root, open, whether it must be
         # summed again, and whether its h changed since the traversal's
         # (made after the sort: they start the same for every particle)

@@ -27,7 +27,7 @@ import hashlib
 import math
 import os
 import types
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import llvmlite.binding as llvm
@@ -302,6 +302,25 @@ _NO_CELLS = np.empty(0, dtype=np.bool_)
 _NO_CACHE = (np.zeros(1, dtype=np.int64), np.empty((0, 1)))
 
 
+@dataclass
+class _Kept:
+    """The partners a :class:`Traversal` keeps (:meth:`Traversal.keep_partners`)
+    for the force loop: the mask words and the cells' first words (see
+    :func:`toystar.sph.traversal.mask_layout`), the h they were found with
+    (None with one h), the pair cache's offsets (N + 1,), the arrays' store,
+    the cache's budget in bytes a particle, and, once the density loop has
+    run, the pair cache (none: no rows) and ``filled``."""
+
+    masks: np.ndarray
+    moff: np.ndarray
+    h: np.ndarray | None
+    poff: np.ndarray
+    store: dict
+    cache_bytes: int
+    pc: np.ndarray = field(default_factory=lambda: _NO_CACHE[1])
+    filled: bool = False
+
+
 class Traversal:
     """One force evaluation's neighbour structure: the cell-sorted arrays and
     the grid, which loop family runs (gather or pair-once), and the large
@@ -338,9 +357,7 @@ class Traversal:
         self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
         self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
         self._large_grid = None
-        # [masks, cell offsets, filled, the h they were found with, the pair
-        # cache's offsets, the pair cache, the store]: keep_partners
-        self._masks = None
+        self._kept = None  # (the partners kept: keep_partners, _Kept)
 
     def with_h(self, h, changed=None):
         """The same grid and arrays with new smoothing lengths ``h`` (the
@@ -357,7 +374,7 @@ class Traversal:
         t = Traversal(
             self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, inv_h
         )
-        t._masks = self._masks
+        t._kept = self._kept
         return t
 
     #: with a per-particle h the partners kept are those within KEEP_GROW
@@ -370,10 +387,11 @@ class Traversal:
     #: force loop (:func:`toystar.sph.traversal._density_row`) where they
     #: take at most this many bytes a particle (3 doubles a pair with a
     #: per-particle h, 2 with one h: 16 and 24 pairs a particle; disc2d-full
-    #: has 9): 0 keeps none
+    #: has 9): 0 keeps none. The default of :meth:`keep_partners`, and of the
+    #: run file's ``pair_cache``
     CACHE_BYTES = 384
 
-    def keep_partners(self, store):
+    def keep_partners(self, store, cache_bytes=None):
         """Have the next full density sweep of the pair-once loops that find
         partners (not ``Loops.sum_all``: the cut Gaussian, the standard
         scheme, a per-particle h) keep each particle's partners as masks over
@@ -394,7 +412,8 @@ class Traversal:
         next; the masks grow with the candidates, never shrink. (They replace
         a list of up to 24 partners a particle, uint32: 2 words a particle
         in 2D instead of 96 bytes, which made keeping them cost a fifth of
-        the density loop.)"""
+        the density loop.) ``cache_bytes``: the most bytes a particle the
+        pair cache may take (:attr:`CACHE_BYTES` if None; 0: no cache)."""
         lp = self.loops
         if not self.pair_once or lp.sum_all or (not lp.uniform and lp.dim not in (2, 3)):
             return
@@ -411,35 +430,36 @@ class Traversal:
         poff = store.get("poff")
         if poff is None or poff.shape != (len(self.x) + 1,):
             poff = store["poff"] = np.empty(len(self.x) + 1, dtype=np.int64)
-        self._masks = [masks, moff, False, None if lp.uniform else self.h.copy(), poff, _NO_CACHE[1], store]
+        budget = self.CACHE_BYTES if cache_bytes is None else cache_bytes
+        self._kept = _Kept(masks, moff, None if lp.uniform else self.h.copy(), poff, store, budget)
 
     def _pair_cache(self, pairs):
         """The pair cache for ``pairs`` pairs (2 columns with one h, 3 with
         a per-particle h; from the store, grown as needed), or none where it
-        would take more than :attr:`CACHE_BYTES` a particle."""
-        rows = 2 if self.loops.uniform else 3
-        if not self.loops.pair_cache or pairs == 0 or 8 * rows * pairs > self.CACHE_BYTES * len(self.x):
+        would take more than the budget of :meth:`keep_partners` a particle."""
+        cols = 2 if self.loops.uniform else 3
+        kept = self._kept
+        if not self.loops.pair_cache or pairs == 0 or 8 * cols * pairs > kept.cache_bytes * len(self.x):
             return _NO_CACHE[1]
-        store = self._masks[6]
-        pc = store.get("pcache")
-        if pc is None or pc.shape[1] != rows or pc.shape[0] < pairs:
-            pc = store["pcache"] = np.empty((pairs + pairs // 8 + 64, rows))
+        pc = kept.store.get("pcache")
+        if pc is None or pc.shape[1] != cols or pc.shape[0] < pairs:
+            pc = kept.store["pcache"] = np.empty((pairs + pairs // 8 + 64, cols))
         return pc
 
     def _partners_kept(self):
         """The kept partners for the force loop and, with a per-particle h,
         the cells that may use them (:meth:`keep_partners`), or empty arrays
         where none were kept."""
-        if self._masks is None or not self._masks[2]:
+        kept = self._kept
+        if kept is None or not kept.filled:
             return (*_NO_LIST, _NO_CELLS, *_NO_CACHE, _NO_CELLS)
-        masks, moff, _, h_kept, poff, pc, _ = self._masks
-        if h_kept is None:
-            return masks, moff, _NO_CELLS, poff, pc, _NO_CELLS
+        if kept.h is None:
+            return kept.masks, kept.moff, _NO_CELLS, kept.poff, kept.pc, _NO_CELLS
         ok = np.ones(len(self.start) - 1, dtype=np.bool_)
         clear_around_grown(
-            self.x, self.y, self.z, self.h, h_kept, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
+            self.x, self.y, self.z, self.h, kept.h, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
         )
-        return masks, moff, ok, poff, pc, np.equal(self.h, h_kept)
+        return kept.masks, kept.moff, ok, kept.poff, kept.pc, np.equal(self.h, kept.h)
 
     def large_grid(self):
         """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`)
@@ -463,21 +483,22 @@ class Traversal:
         if subset is not None:
             lp.density_subset(subset, *args, self.reach, self.hcut, D)
         elif self.pair_once:
-            plist, pcount = _NO_LIST if self._masks is None else self._masks[:2]
+            kept = self._kept
+            plist, pcount = _NO_LIST if kept is None else (kept.masks, kept.moff)
             poff, pc = _NO_CACHE
-            grow2 = 1.0 if self.loops.uniform or self._masks is None else self.KEEP_GROW**2
-            if self._masks is not None:  # the masks first, then the pair terms walk them
-                poff = self._masks[4]
+            grow2 = 1.0 if self.loops.uniform or kept is None else self.KEEP_GROW**2
+            if kept is not None:  # the masks first, then the pair terms walk them
+                poff = kept.poff
                 pairs = lp.mask_pass(
                     self.x, self.y, self.z, self.h, self.cutoff, self.start, self.nc, plist, pcount, grow2, poff
                 )
-                pc = self._masks[5] = self._pair_cache(int(pairs))
+                pc = kept.pc = self._pair_cache(int(pairs))
             lp.density_pairs(
                 self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D,
                 plist, pcount, grow2, poff, pc,
             )  # fmt: skip
-            if self._masks is not None:
-                self._masks[2] = True  # (filled: the force loop may read them)
+            if kept is not None:
+                kept.filled = True  # (the force loop may read them)
             if len(self.large):
                 lp.density_subset(self.large, *args, self.reach, self.hcut, D)
         else:
