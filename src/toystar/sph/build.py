@@ -298,6 +298,8 @@ def _codegen(dim, sum_all=False):
 #: no kept partners (Traversal.keep_partners)
 _NO_LIST = (np.empty((0, 1), dtype=np.uint32), np.empty(0, dtype=np.uint32))
 _NO_CELLS = np.empty(0, dtype=np.bool_)
+#: no per-particle radii (Traversal.keep_partners with one h)
+_NO_H = np.empty(0)
 #: no pair cache (Traversal.keep_partners): the offsets and a cache of no rows
 _NO_CACHE = (np.zeros(1, dtype=np.int64), np.empty((0, 1)))
 
@@ -307,7 +309,8 @@ class _Kept:
     """The partners a :class:`Traversal` keeps (:meth:`Traversal.keep_partners`)
     for the force loop: the mask words and the cells' first words (see
     :func:`toystar.sph.traversal.mask_layout`), the h they were found with
-    (None with one h), the pair cache's offsets (N + 1,), the arrays' store,
+    (None with one h), the pair cache's offsets (N + 1,), the mask pass's
+    squared radii (N,) (a per-particle h; none with one h), the arrays' store,
     the cache's budget in bytes a particle, and, once the density loop has
     run, the pair cache (none: no rows) and ``filled``."""
 
@@ -315,6 +318,7 @@ class _Kept:
     moff: np.ndarray
     h: np.ndarray | None
     poff: np.ndarray
+    rc2: np.ndarray
     store: dict
     cache_bytes: int
     pc: np.ndarray = field(default_factory=lambda: _NO_CACHE[1])
@@ -430,8 +434,13 @@ class Traversal:
         poff = store.get("poff")
         if poff is None or poff.shape != (len(self.x) + 1,):
             poff = store["poff"] = np.empty(len(self.x) + 1, dtype=np.int64)
+        rc2 = _NO_H  # (the mask pass's squared radii: with a per-particle h)
+        if not lp.uniform:
+            rc2 = store.get("rc2")
+            if rc2 is None or rc2.shape != self.h.shape:
+                rc2 = store["rc2"] = np.empty(len(self.h))
         budget = self.CACHE_BYTES if cache_bytes is None else cache_bytes
-        self._kept = _Kept(masks, moff, None if lp.uniform else self.h.copy(), poff, store, budget)
+        self._kept = _Kept(masks, moff, None if lp.uniform else self.h.copy(), poff, rc2, store, budget)
 
     def _pair_cache(self, pairs):
         """The pair cache for ``pairs`` pairs (2 columns with one h, 3 with
@@ -490,8 +499,9 @@ class Traversal:
             if kept is not None:  # the masks first, then the pair terms walk them
                 poff = kept.poff
                 pairs = lp.mask_pass(
-                    self.x, self.y, self.z, self.h, self.cutoff, self.start, self.nc, plist, pcount, grow2, poff
-                )
+                    self.x, self.y, self.z, self.h, self.cutoff, self.start, self.nc, plist, pcount, grow2, poff,
+                    kept.rc2,
+                )  # fmt: skip
                 pc = kept.pc = self._pair_cache(int(pairs))
             lp.density_pairs(
                 self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.nc, D,

@@ -483,18 +483,20 @@ def _dist2(xi, yi, zi, x, y, z, j):
     return dx * dx + dy * dy + dz * dz
 
 
-def _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, j0, j1):
+def _mask_word(xi, yi, zi, rci2, x, y, z, rc2, j0, j1):
     """The mask word of candidates ``j0`` .. ``j1`` - 1 (at most 32): bit
-    j - j0 set for a partner, as :func:`_partners` finds them (one h: the
-    candidates within its radius, ``grow2`` unused). A reduction without a
-    branch or a store, which LLVM vectorises."""
+    j - j0 set for a partner, as :func:`_partners` finds them: one h, the
+    candidates within the radius (squared: ``rci2``); a per-particle h,
+    r_ij^2 < max(``rci2``, ``rc2[j]``), each particle's grown squared radius
+    (:func:`mask_pass`). A reduction without a branch or a store, which LLVM
+    vectorises."""
     word = np.uint64(0)
     for j in range(np.uint64(j0), np.uint64(j1)):
         r2 = _dist2(xi, yi, zi, x, y, z, j)
         if UNIFORM_H:
             flag = np.uint64(1) if r2 < rci2 else np.uint64(0)
         else:
-            flag = np.uint64(1) if r2 < grow2 * max(rci2, (cutoff * h[j]) ** 2) else np.uint64(0)
+            flag = np.uint64(1) if r2 < max(rci2, rc2[j]) else np.uint64(0)
         word |= flag << (j - np.uint64(j0))
     return word
 
@@ -611,7 +613,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                     l0 = end - first - 1
                     w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
                     head = True
-                    p = poff[i] if cache else 0
+                    p = np.uint64(poff[i] if cache else 0)  # (unsigned: no wrap-around test a pair)
                     norm_i = sig * inv_hi ** (DIM + 1)
                     for j0, j1 in spans:
                         nw = _words(l0 if head else max(j1 - j0, 0))
@@ -630,7 +632,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
                                     pc[p, 1] = norm_i * dfi * inv_r
                                     if not UNIFORM_H:
                                         pc[p, 2] = sig * inv_h[j] ** (DIM + 1) * dfj * inv_r
-                                    p += 1
+                                    p += np.uint64(1)
                                 word &= word - np.uint64(1)
                         w += nw
                         head = False
@@ -645,7 +647,7 @@ def _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, b, D, plist, pcount
             S.density_add(i, s, D)
 
 
-def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
+def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, rc2, poff):
     """The mask words (:func:`_mask_word`) of every particle of row (a, b)
     into ``plist`` at the offsets of ``pcount`` (:func:`mask_layout`), for
     :func:`mask_pass`, which runs before :func:`density_pairs` when
@@ -658,7 +660,8 @@ def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
     about 10% faster, benchmarks/RESULTS.md, session 18). Every particle
     writes only its own words, so all rows run in parallel. Particle i's
     partners (set bits) go to ``poff[i + 1]`` (:func:`mask_pass` sums them
-    into the offsets of the pair cache)."""
+    into the offsets of the pair cache). ``rc2``: each particle's grown
+    squared radius with a per-particle h (:func:`mask_pass`)."""
     row = (a * nc[1] + b) * nc[2]
     for c in range(nc[2]):
         end, s1, s2, s3, s4 = _cell_spans(a, b, c, nc, start)
@@ -669,7 +672,7 @@ def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
             xi = x[i]
             yi = y[i]
             zi = z[i]
-            rci2 = (cutoff * h[i]) ** 2
+            rci2 = (cutoff * h[i]) ** 2 if UNIFORM_H else rc2[i]
             if DIM == 3:
                 spans = ((i + 1, end), s1, s2, s3, s4)
             else:  # (one cell on axis 0: the rows a + 1 are empty)
@@ -681,7 +684,7 @@ def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
                 nw = _words(l0 if head else max(j1 - j0, 0))
                 for q in range(nw):  # (the own-row span's words past this particle's: 0)
                     k0 = j0 + 32 * q
-                    word = _mask_word(xi, yi, zi, rci2, cutoff, x, y, z, h, grow2, k0, min(k0 + 32, j1))
+                    word = _mask_word(xi, yi, zi, rci2, x, y, z, rc2, k0, min(k0 + 32, j1))
                     plist[0, w + q] = word
                     if PAIR_CACHE:
                         bits += popcount(word)
@@ -691,16 +694,26 @@ def _mask_row(x, y, z, h, cutoff, start, nc, a, b, plist, pcount, grow2, poff):
                 poff[i + 1] = bits
 
 
-def mask_pass(x, y, z, h, cutoff, start, nc, plist, pcount, grow2, poff):
+def mask_pass(x, y, z, h, cutoff, start, nc, plist, pcount, grow2, poff, rc2):
     """The kept partners' mask words of every particle (:func:`_mask_row`,
     all rows at once, in parallel) into ``plist`` at the offsets of
     ``pcount``, and into ``poff`` (N + 1,) the offsets of each particle's
     pairs in the pair cache (:func:`_density_row`): particle i's pairs are
     ``poff[i]`` .. ``poff[i + 1]`` - 1, in the order of its set bits.
     Returns the pairs in all (0 and no offsets without ``PAIR_CACHE``). Called before :func:`density_pairs`, which then
-    walks the masks (:meth:`toystar.sph.build.Traversal.keep_partners`)."""
+    walks the masks (:meth:`toystar.sph.build.Traversal.keep_partners`).
+
+    With a per-particle h the partners are those with
+    r_ij^2 < ``grow2`` (cutoff max(h_i, h_j))^2 = max(rc2_i, rc2_j), where
+    rc2 = ``grow2`` (cutoff h)^2 goes to ``rc2`` (N,) first: two products a
+    candidate fewer (disc2d-full at 1e6: benchmarks/RESULTS.md, session
+    20), and the same test to the bit (rounding is monotonic, so the
+    product of the larger is the larger product)."""
+    if not UNIFORM_H:
+        for i in prange(x.shape[0]):
+            rc2[i] = grow2 * (cutoff * h[i]) ** 2
     for t in prange(nc[0] * nc[1]):
-        _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, grow2, poff)
+        _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, rc2, poff)
     total = np.int64(0)
     if not PAIR_CACHE:  # (no cache: no offsets)
         return total
@@ -854,7 +867,7 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                 l0 = end - first - 1
                 w = np.int64(pcount[row + c]) + (i - first) * _mask_words(l0, s1, s2, s3, s4)
                 head = True
-                p = poff[i] if cache else 0
+                p = np.uint64(poff[i] if cache else 0)
                 fresh_i = cache and (UNIFORM_H or fresh[i])
                 for j0, j1 in spans:
                     for q in range(_words(max(j1 - j0, 0))):
@@ -873,7 +886,7 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                                 dx, dy, dz, r, inv_r, fi, fj = _force_shapes(
                                     xi, yi, zi, inv_hi, norm_i, rci2, cutoff, x[j], y[j], z[j], h[j], inv_h[j]
                                 )
-                            p += 1
+                            p += np.uint64(1)
                             g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
                             sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
                             word &= word - np.uint64(1)
