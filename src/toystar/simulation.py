@@ -136,6 +136,7 @@ class Simulation:
         # a cold cache: a helper process compiles the force side meanwhile
         warm.start(self)
         self._work = self.scheme.work_arrays(self.p.n)
+        self._h_work = None  # (the h iteration's brackets and flags: _solve_h)
         self.evolves_u = cfg.eos == "adiabatic"
         self.scheme_description = (
             f"toystar {self.scheme_name} scheme: density summation, "
@@ -309,11 +310,12 @@ class Simulation:
             _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
         t = self._traversal(p, self.cell_size(p))
         t.keep_partners(self._work, self.cfg.pair_cache)  # (for the force loop)
-        # each particle's bracket of the root, open, whether it must be
-        # summed again, and whether its h changed since the traversal's
-        # (made after the sort: they start the same for every particle)
-        lo, hi = np.zeros(n), np.full(n, math.inf)
-        active, took = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+        # each particle's bracket of the root, whether it must be summed
+        # again, and whether its h changed since the traversal's: set by the
+        # first sweep (newton_h), kept from step to step
+        if self._h_work is None or len(self._h_work[0]) != n:
+            self._h_work = (np.empty(n), np.empty(n), np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_))
+        lo, hi, active, took = self._h_work
         self.scheme.density(t, p, self._work, self.cfg)
         sch, subset = self.loops.scheme, None
         for sweep in range(self.H_ITERATIONS):

@@ -315,9 +315,16 @@ def newton_h(h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
     converged). (A particle that did not step would not step again with
     the same rho: its bracket moved to its h, on the side its step lies;
     so a later sweep takes only the active particles: :func:`newton_h_subset`.)
+
+    This is the first sweep: it opens every bracket (lo = 0, hi = inf) and
+    clears ``took`` before the step, so the four arrays need no setting
+    beforehand (in the same pass; each was a pass of its own).
     """
     count = 0
     for i in prange(h.shape[0]):
+        lo[i] = 0.0
+        hi[i] = math.inf
+        took[i] = False
         if _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
             count += 1
     return count
