@@ -71,14 +71,15 @@ def run_toystar(n: int, threads: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def toystar_stepper(n: int, threads: int):
-    """One ``disc2d`` run of ``toystar bench`` kept in this process (built
+def toystar_stepper(n: int, threads: int, case: str = "disc2d"):
+    """One run of ``toystar bench``'s ``case`` kept in this process (built
     and stepped twice, so its loops are loaded); returns a function that
-    times k more steps and gives their median in seconds."""
+    times k more steps and gives their median in seconds (also used by
+    ``full_ratio.py``)."""
     from toystar.bench import case_config
     from toystar.simulation import Simulation
 
-    sim = Simulation(case_config("disc2d", n, threads, "cubic"))
+    sim = Simulation(case_config(case, n, threads, "cubic"))
     sim.advance()
     sim.advance()
 
