@@ -131,7 +131,9 @@ class Simulation:
         self.scheme_name = cfg.scheme
         self.scheme = SCHEMES[self.scheme_name]
         t_setup = _time.perf_counter()
-        options = (("CONDUCTIVITY", bool(cfg.conductivity)),) if self.scheme_name == "standard" else ()
+        options = ()  # (the scheme's compile-time switches)
+        if self.scheme_name == "standard":
+            options = self.scheme.compile_options(cfg.conductivity, cfg.balsara)
         self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h, options)
         # a cold cache: a helper process compiles the force side meanwhile
         warm.start(self)

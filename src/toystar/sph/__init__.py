@@ -87,8 +87,11 @@ def evaluate(
     x, y, z = (np.ascontiguousarray(pos[:, c]) for c in range(3))
     compact = kern.support is not None and cutoff == kern.support
     uniform = bool(h.min() == h.max())
-    conductive = scheme == "standard" and bool((standard or {}).get("conductivity", False))
-    loops = build(scheme, kernel, dim, uniform, (("CONDUCTIVITY", conductive),) if scheme == "standard" else ())
+    options = ()
+    if scheme == "standard":
+        std = standard or {}
+        options = SCHEMES[scheme].compile_options(std.get("conductivity", False), std.get("balsara", False))
+    loops = build(scheme, kernel, dim, uniform, options)
     cut = compact or (kern.support is None and math.isfinite(cutoff))
     if pair_once and not (cut and reach == 1 and not all_pairs):
         raise ValueError("pair_once needs a finite cutoff (a compact or cut kernel), reach 1 and the cell list")

@@ -80,9 +80,19 @@ UNIFORM_H = False
 #: benchmarks/RESULTS.md, session 11)
 CHEAP_PAIRS = False
 #: compile-time switches (toystar.sph.build.build's ``options``)
-OPTIONS = ("CONDUCTIVITY",)
+OPTIONS = ("CONDUCTIVITY", "BALSARA")
 #: the artificial conductivity's terms are compiled in
 CONDUCTIVITY = False
+#: the Balsara factor's term is compiled in (without it the factor is 1 and
+#: its array is not read a pair: the same result to the bit, as
+#: 0.5 (1 + 1) = 1 multiplies exactly)
+BALSARA = False
+
+
+def compile_options(conductivity, balsara):
+    """The compile-time switches (``OPTIONS``) of a run with these keys, as
+    :func:`toystar.sph.build.build` takes them."""
+    return (("CONDUCTIVITY", bool(conductivity)), ("BALSARA", bool(balsara)))
 
 
 # ---- density loop: eq. (11), d rho / d h, div v and curl v -------------------
@@ -229,7 +239,9 @@ def _pair(ci, j, dx, dy, dz, r, inv_r, fi, fj, F):
     pr_j = F[1][j]
     rho_bar = 0.5 * (ci[4] + F[2][j])
     c_j = F[3][j]
-    alpha_ij = 0.5 * (ci[6] + F[4][j]) * 0.5 * (ci[7] + F[8][j])  # switch times Balsara factor
+    alpha_ij = 0.5 * (ci[6] + F[4][j])  # the switch's, times the Balsara factor's
+    if BALSARA:
+        alpha_ij = alpha_ij * 0.5 * (ci[7] + F[8][j])
     du_ = ci[8] - F[9][j] if CONDUCTIVITY else 0.0
     dp_ = ci[9] - F[10][j] if CONDUCTIVITY else 0.0
     w = min(vr * inv_r, 0.0)  # approaching pairs only
