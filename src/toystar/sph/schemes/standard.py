@@ -184,8 +184,9 @@ def density_add(i, s, D):
     D[0][i] += s[0]
     D[1][i] += s[1]
     D[4][i] += s[2]
-    D[5][i, 0] += s[3]
-    D[5][i, 1] += s[4]
+    if DIM == 3:  # (below 3D the curl's x and y stay 0: density_clear)
+        D[5][i, 0] += s[3]
+        D[5][i, 1] += s[4]
     D[5][i, 2] += s[5]
 
 
@@ -390,13 +391,18 @@ def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active,
 @particle_loop
 def grad_h_omega(h, rho, drho_dh, pr, divv, curl):
     """pr_i, div v_i and curl v_i divided by Omega_i = 1 + h_i / (d rho_i)
-    d rho_i / d h_i (Price 2012, eqs. 29, 34 and 65 with h = eta (m / rho)^(1/d))."""
+    d rho_i / d h_i (Price 2012, eqs. 29, 34 and 65 with h = eta (m / rho)^(1/d)).
+    Only the curl's components that can be nonzero: z in 2D, none in 1D
+    (the others stay 0; one pass over the (N, 3) array fewer in 2D)."""
     for i in prange(h.shape[0]):
         omega = 1.0 + h[i] / (DIM * rho[i]) * drho_dh[i]
         pr[i] /= omega
         divv[i] /= omega
-        for k in range(3):
-            curl[i, k] /= omega
+        if DIM == 3:
+            curl[i, 0] /= omega
+            curl[i, 1] /= omega
+        if DIM >= 2:
+            curl[i, 2] /= omega
 
 
 # ---- viscosity switches and limiters -----------------------------------------
@@ -409,10 +415,16 @@ DECAY = 0.1
 def balsara_factor(divv, curl, cs, h, out):
     """f_i = |div v_i| / (|div v_i| + |curl v_i| + 1e-4 c_i / h_i) (Balsara
     1995; Monaghan 2005, eq. 4.12): near 1 in shocks, near 0 in shear flows.
-    Pi_ij is multiplied by (f_i + f_j) / 2."""
+    Pi_ij is multiplied by (f_i + f_j) / 2. (Below 3D the curl's x and y
+    are 0 and not read: the same sums to the bit.)"""
     for i in prange(divv.shape[0]):
         a = abs(divv[i])
-        b = math.sqrt(curl[i, 0] ** 2 + curl[i, 1] ** 2 + curl[i, 2] ** 2)
+        if DIM == 3:
+            b = math.sqrt(curl[i, 0] ** 2 + curl[i, 1] ** 2 + curl[i, 2] ** 2)
+        elif DIM == 2:
+            b = math.sqrt(curl[i, 2] ** 2)
+        else:
+            b = 0.0
         den = a + b + 1e-4 * cs[i] / h[i]
         out[i] = a / den if den > 0.0 else 1.0
 
@@ -444,13 +456,19 @@ def cullen_dehnen(alpha, dalpha, divv, divv_old, dt, curl, cs, h, alpha_min, alp
 
     alpha_i jumps to max(alpha_loc, alpha_min) when below it; otherwise it
     decays towards it: d alpha_i / dt = - (alpha_i - max(alpha_loc, alpha_min)) / tau_i,
-    tau_i = h_i / (DECAY c_i) (the rate goes to ``dalpha``)."""
+    tau_i = h_i / (DECAY c_i) (the rate goes to ``dalpha``). Below 3D the
+    curl's x and y are 0 and not read (the same sums to the bit)."""
     for i in prange(alpha.shape[0]):
         target = alpha_min
         if dt > 0.0:
             d = divv[i]
             c2 = (cs[i] / h[i]) ** 2
-            xi_den = d * d + curl[i, 0] ** 2 + curl[i, 1] ** 2 + curl[i, 2] ** 2 + 1e-8 * c2
+            if DIM == 3:
+                xi_den = d * d + curl[i, 0] ** 2 + curl[i, 1] ** 2 + curl[i, 2] ** 2 + 1e-8 * c2
+            elif DIM == 2:
+                xi_den = d * d + curl[i, 2] ** 2 + 1e-8 * c2
+            else:
+                xi_den = d * d + 1e-8 * c2
             xi = d * d / xi_den if xi_den > 0.0 else 0.0
             big_a = xi * max(-(d - divv_old[i]) / dt, 0.0)
             if big_a > 0.0:
