@@ -223,3 +223,29 @@ def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, mon
         for a, b, c in zip(kept_run, afresh, cached_run, strict=True):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
             np.testing.assert_allclose(c, b, rtol=0, atol=1e-12 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_curl_of_a_run_is_the_oracle_s_and_below_3d_has_only_a_z_component(dim):
+    # below 3D the density loop never writes the curl's x and y (the work
+    # array's zeros stand for them, standard.density_clear) and stores it
+    # component by component: after several evaluations of a rotating star
+    # x and y are still exactly 0, and the curl of the last evaluation is
+    # the oracle's at its state (positions, h and the predicted velocities)
+    # to the Newton step's O(dh / h) (a particle converged by a small last
+    # step keeps the curl of its sum at the h before it: about 1e-3 here)
+    cfg = _star(dim, {2: 600, 3: 1500}[dim], steps=4, output_every=4, dt=0.002, viscosity="monaghan")
+    sim = Simulation(cfg)
+    sim.p.vel[:, :dim] += 0.1 * sim.p.pos[:, :dim]  # (expanding and rotating)
+    sim.p.vel[:, 0] -= 0.5 * sim.p.pos[:, 1]
+    sim.p.vel[:, 1] += 0.5 * sim.p.pos[:, 0]
+    for _ in range(4):
+        sim.advance()
+    p, curl = sim.p, sim._work["curl"]
+    if dim < 3:
+        assert curl.flags.f_contiguous and not np.any(curl[:, :2])
+    rho = oracle.density(p.pos, p.mass, p.h, KERNELS["cubic"], dim, 2.0)
+    _, expect = oracle.velocity_derivatives(p.pos, p.vpred, p.mass, p.h, rho, KERNELS["cubic"], dim, 2.0)
+    omega = 1.0 + p.h / (dim * p.rho) * sim._work["drho_dh"]  # (the run's curl has the grad-h factor)
+    np.testing.assert_allclose(curl * omega[:, None], expect, rtol=0, atol=0.01 * np.abs(expect).max())
+    assert np.abs(expect[:, 2]).max() > 0.5

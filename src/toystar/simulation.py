@@ -137,7 +137,7 @@ class Simulation:
         self.loops = build(self.scheme_name, cfg.kernel, self.dim, self.uniform_h, options)
         # a cold cache: a helper process compiles the force side meanwhile
         warm.start(self)
-        self._work = self.scheme.work_arrays(self.p.n)
+        self._work = self.scheme.work_arrays(self.p.n, self.dim)
         self._h_work = None  # (the h iteration's brackets and flags: _solve_h)
         self.evolves_u = cfg.eos == "adiabatic"
         self.scheme_description = (

@@ -109,7 +109,7 @@ def evaluate(
         params.resolved_gravity = lambda: getattr(params, "gravity", 0.0)
         for key, default in (("viscosity_switch", "none"), ("balsara", False), ("conductivity", False)):
             setattr(params, key, getattr(params, key, default))
-    work = SCHEMES[scheme].work_arrays(npart)
+    work = SCHEMES[scheme].work_arrays(npart, dim)
     t.keep_partners(work)  # (as a run does: the cut kernel's masks, :meth:`Traversal.keep_partners`)
     SCHEMES[scheme].accelerate(t, p, work, params)
     if scheme == "standard":

@@ -25,7 +25,7 @@ force loop, on the tuple ``F``:
 
 and, unmarked, the Python driver ``accelerate(t, p, work, cfg)`` that runs
 the loops of one force evaluation through a
-:class:`toystar.sph.build.Traversal` ``t``, and ``work_arrays(n)`` giving the
+:class:`toystar.sph.build.Traversal` ``t``, and ``work_arrays(n, dim)`` giving the
 scheme's scratch arrays. Tests loop over :data:`SCHEMES`.
 """
 

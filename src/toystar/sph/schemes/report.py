@@ -117,8 +117,8 @@ def force_finish(i, F):
 
 
 # ---- driver -----------------------------------------------------------------
-def work_arrays(n):
-    """Scratch of one force evaluation: ``pr`` = P / rho^2."""
+def work_arrays(n, dim=3):
+    """Scratch of one force evaluation: ``pr`` = P / rho^2 (``dim``: unused)."""
     return {"pr": np.empty(n)}
 
 

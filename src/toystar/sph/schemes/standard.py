@@ -68,6 +68,7 @@ import numpy as np
 
 from ... import eos
 from ..._numba import prange
+from ...particles import component_array
 from ..build import interaction, particle_loop
 
 # Bound by toystar.sph.build for each compiled copy.
@@ -171,11 +172,15 @@ def density_both(s, ci, i, j, mi, mj, dx, dy, dz, r, fi, dfi, fj, dfj, D):
 
 @interaction
 def density_clear(i, D):
+    """Particle i's density sums set to 0; below 3D the curl's x and y are
+    left alone: nothing writes them, and they hold the zeros of
+    :func:`work_arrays`."""
     D[0][i] = 0.0
     D[1][i] = 0.0
     D[4][i] = 0.0
-    D[5][i, 0] = 0.0
-    D[5][i, 1] = 0.0
+    if DIM == 3:
+        D[5][i, 0] = 0.0
+        D[5][i, 1] = 0.0
     D[5][i, 2] = 0.0
 
 
@@ -479,15 +484,24 @@ def cullen_dehnen(alpha, dalpha, divv, divv_old, dt, curl, cs, h, alpha_min, alp
 
 
 # ---- driver -----------------------------------------------------------------
-def work_arrays(n):
+def work_arrays(n, dim=3):
     """Scratch of one force evaluation: ``pr`` = P / (Omega rho^2), sound
-    speed ``cs``, d rho / d h, div v, curl v (N, 3), the Balsara factor."""
+    speed ``cs``, d rho / d h, div v, curl v (N, 3), the Balsara factor.
+
+    Below 3D (``dim``) the curl is stored component by component
+    (:func:`toystar.particles.component_array`), zeros to start: only its z
+    component is ever written there (:func:`density_clear`), and the passes
+    over it (the density loop's stores, :func:`grad_h_omega`,
+    :func:`cullen_dehnen`, :func:`balsara_factor`) then touch one contiguous
+    (N,) array, not every third value of an (N, 3) one (disc2d-full at 1e6:
+    ``grad_h_omega`` about 3 -> 1.5 ms, ``cullen_dehnen`` 2.2 -> 1.6 ms). In
+    3D, where a pair writes all three, they stay side by side."""
     return {
         "pr": np.empty(n),
         "cs": np.empty(n),
         "drho_dh": np.empty(n),
         "divv": np.zeros(n),
-        "curl": np.zeros((n, 3)),
+        "curl": component_array(n) if dim < 3 else np.zeros((n, 3)),
         "balsara": np.ones(n),
     }
 
