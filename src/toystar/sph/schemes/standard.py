@@ -494,8 +494,9 @@ def work_arrays(n, dim=3):
     over it (the density loop's stores, :func:`grad_h_omega`,
     :func:`cullen_dehnen`, :func:`balsara_factor`) then touch one contiguous
     (N,) array, not every third value of an (N, 3) one (disc2d-full at 1e6:
-    ``grad_h_omega`` about 3 -> 1.5 ms, ``cullen_dehnen`` 2.2 -> 1.6 ms). In
-    3D, where a pair writes all three, they stay side by side."""
+    ``grad_h_omega`` 3.7-6.5 -> 1.0-1.7 ms and ``cullen_dehnen`` 3.1-5.6 ->
+    1.3-2.0 ms a step, benchmarks/RESULTS.md, session 22). In 3D, where a
+    pair writes all three, they stay side by side."""
     return {
         "pr": np.empty(n),
         "cs": np.empty(n),
