@@ -108,14 +108,19 @@ def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
     assert took.tolist() == [False, True, True]
     # too little mass in the kernel: h grows; too much: h shrinks (Newton: h - f / f')
     assert h[1] == pytest.approx(1.0 + 0.5 / 3.0) and h[2] == pytest.approx(1.0 - 1.0 / 3.0)
+    # the first sweep stores the brackets of the active particles only (the
+    # only ones a later sweep reads): 1 is too light (lo = h), 2 too heavy
+    # (hi = h), and 0's are left as they were
+    assert lo.tolist() == [0.0, 1.0, 0.0] and hi.tolist() == [np.inf, np.inf, 1.0]
     # a particle that did not step does not step again with the same rho (its
-    # bracket moved to its h): the later sweeps take only those that stepped
-    before = (h.copy(), lo.copy(), hi.copy())
+    # bracket moves to its h, and its step stays there): the later sweeps
+    # take only those that stepped
+    before = h.copy()
     args = (h, m, rho, drho, 1.0, 1e-4, 1e-3, 10.0, lo, hi, active, took)
     assert sim.loops.scheme.newton_h_subset(np.arange(1), *args) == 0
-    for a, b in zip((h, lo, hi), before, strict=True):
-        np.testing.assert_array_equal(a, b)
-    assert active.tolist() == [False, True, True]
+    np.testing.assert_array_equal(h, before)
+    assert lo[0] == 1.0 and hi[0] == np.inf
+    assert active.tolist() == [False, True, True] and took.tolist() == [False, True, True]
 
 
 def test_a_small_newton_step_converges_without_another_sum():

@@ -36,17 +36,22 @@ RUNAWAY_FACTOR = 1.0e4
 
 
 @pjit
-def _courant_minima(h, vsig, acc):
+def _courant_minima(h, vsig, acc, dim):
     """min_i h_i / v_sig,i over v_sig > 0 and min_i h_i / |a_i| over |a| > 0
     (inf where none): the two particle terms of :meth:`Simulation.courant_dt`
     in one pass, exact at any thread count (a minimum does not depend on the
-    order)."""
+    order). |a| over the components 0 .. ``dim`` - 1 (the others are zero,
+    and are not read: ``acc`` is stored component by component)."""
     m_sig = np.inf
     m_acc = np.inf
     for i in prange(h.shape[0]):
         if vsig[i] > 0.0:
             m_sig = min(m_sig, h[i] / vsig[i])
-        a = math.sqrt(acc[i, 0] ** 2 + acc[i, 1] ** 2 + acc[i, 2] ** 2)
+        a2 = 0.0
+        for k in range(3):
+            if k < dim:  # (unrolled, as range(dim) would not be)
+                a2 += acc[i, k] ** 2
+        a = math.sqrt(a2)
         if a > 0.0:
             m_acc = min(m_acc, h[i] / a)
     return m_sig, m_acc
@@ -63,10 +68,18 @@ def _predict(out, x, a, y):
 @pjit
 def _predict_h(h, divv, dt, dim, h_max):
     """h_i (1 + dt div v_i / d), the factor clipped to [0.5, 2], capped at h_max
-    (:meth:`Simulation._solve_h`)."""
+    (:meth:`Simulation._solve_h`); returns the smallest and largest new h
+    (:func:`toystar.neighbours.cells.cell_side` takes them: two passes
+    fewer)."""
+    lo = np.inf
+    hi = -np.inf
     for i in prange(h.shape[0]):
         factor = min(max(1.0 + dt * divv[i] / dim, 0.5), 2.0)
-        h[i] = min(h[i] * factor, h_max)
+        value = min(h[i] * factor, h_max)
+        h[i] = value
+        lo = min(lo, value)
+        hi = max(hi, value)
+    return lo, hi
 
 
 class Simulation:
@@ -224,12 +237,13 @@ class Simulation:
     #: against 0.25 s, measured in 2D before it went pair-once).
     REACH = {True: 1, False: 2}
 
-    def cell_size(self, p=None):
+    def cell_size(self, p=None, extent=None):
         """Smallest cell side (:func:`toystar.neighbours.cells.cell_side`): the
         interaction radius of a high quantile of h over the reach; inf for
-        all pairs. An adaptive h takes it from ``p``'s current h."""
+        all pairs. An adaptive h takes it from ``p``'s current h (whose
+        smallest and largest values are ``extent``, where known)."""
         if self.cfg.adaptive_h and p is not None and math.isfinite(self._cell_size):
-            return cell_side(p.h, self.cutoff, self.reach)
+            return cell_side(p.h, self.cutoff, self.reach, extent=extent)
         return self._cell_size
 
     def accelerate(self, p, lag=0.0, kick=None):
@@ -308,9 +322,10 @@ class Simulation:
         h alone), and the next Newton step takes only those. ``last_sweeps``
         counts the sweeps taken."""
         n = p.n
+        extent = None
         if dt > 0.0 and p.divv is not None:
-            _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
-        t = self._traversal(p, self.cell_size(p))
+            extent = _predict_h(p.h, p.divv, dt, self.dim, self.h_max)
+        t = self._traversal(p, self.cell_size(p, extent))
         t.keep_partners(self._work, self.cfg.pair_cache)  # (for the force loop)
         # each particle's bracket of the root, whether it must be summed
         # again, and whether its h changed since the traversal's: set by the
@@ -396,7 +411,7 @@ class Simulation:
         """
         p, cfg = self.p, self.cfg
         dt = math.inf
-        m_sig, m_acc = _courant_minima(p.h, np.ascontiguousarray(self.signal_speeds()), p.acc)
+        m_sig, m_acc = _courant_minima(p.h, np.ascontiguousarray(self.signal_speeds()), p.acc, self.dim)
         if math.isfinite(m_sig):
             dt = min(dt, cfg.courant * m_sig)
         if math.isfinite(m_acc):

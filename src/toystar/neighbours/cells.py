@@ -217,14 +217,17 @@ def box(g0, g1, g2, r, lo, nc, cs, dim):
 
 
 @jit
-def clear_around_grown(x, y, z, h, h_kept, factor, lo, nc, cs, dim, ok):
+def clear_around_grown(idx, x, y, z, h, h_kept, factor, lo, nc, cs, dim, ok):
     """ok[c] = False for every cell c within the stencil of reach 1 (one cell
-    on the outer axes, SUBDIVISION[dim] on the innermost) of a particle
-    whose h exceeds ``factor`` times its ``h_kept``; returns how many do.
-    (The pair-once blocks that may hold such a particle's pairs: see
-    :meth:`toystar.sph.build.Traversal.keep_partners`.)"""
+    on the outer axes, SUBDIVISION[dim] on the innermost) of a particle of
+    ``idx`` whose h exceeds ``factor`` times its ``h_kept``; returns how
+    many do (an index given twice counts twice). (The pair-once blocks that
+    may hold such a particle's pairs: see
+    :meth:`toystar.sph.build.Traversal.keep_partners`; ``idx``: the
+    particles whose h changed since, the only ones that can have grown.)"""
     count = 0
-    for i in range(h.shape[0]):
+    for k in range(idx.shape[0]):
+        i = idx[k]
         if not h[i] <= factor * h_kept[i]:
             count += 1
             g0, g1, g2 = grid_point(x[i], y[i], z[i], dim)
@@ -345,7 +348,7 @@ _QUANTILE_SAMPLE = 8192
 _MARGIN = 1e-9
 
 
-def cell_side(h, cutoff, reach, quantile=None):
+def cell_side(h, cutoff, reach, quantile=None, extent=None):
     """Cell side for radii ``cutoff * h`` searched ``reach`` cells wide.
 
     One h for all: cutoff h / reach. Else the same of the ``quantile`` of h
@@ -353,12 +356,13 @@ def cell_side(h, cutoff, reach, quantile=None):
     particles; 1 takes the largest),
     widened by a relative 1e-9 so that a particle at the quantile is small
     (:func:`large_cut`) by a margin above rounding. inf for all pairs.
+    ``extent``: the smallest and largest h, where known (else found here).
     """
     if not math.isfinite(cutoff):
         return math.inf
     quantile = CELL_QUANTILE if quantile is None else quantile
-    hmax = float(h.max())
-    if float(h.min()) == hmax:
+    hmin, hmax = (float(h.min()), float(h.max())) if extent is None else (float(extent[0]), float(extent[1]))
+    if hmin == hmax:
         return cutoff * hmax / reach
     if quantile >= 1.0:
         hq = hmax

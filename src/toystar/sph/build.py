@@ -312,7 +312,9 @@ class _Kept:
     (None with one h), the pair cache's offsets (N + 1,), the mask pass's
     squared radii (N,) (a per-particle h; none with one h), the arrays' store,
     the cache's budget in bytes a particle, and, once the density loop has
-    run, the pair cache (none: no rows) and ``filled``."""
+    run, the pair cache (none: no rows) and ``filled``. ``changed``: the
+    index arrays of the particles whose h has changed since, one a
+    :meth:`Traversal.with_h` (None: any may have)."""
 
     masks: np.ndarray
     moff: np.ndarray
@@ -323,6 +325,7 @@ class _Kept:
     cache_bytes: int
     pc: np.ndarray = field(default_factory=lambda: _NO_CACHE[1])
     filled: bool = False
+    changed: list | None = field(default_factory=list)
 
 
 class Traversal:
@@ -342,9 +345,11 @@ class Traversal:
         Gaussian's truncation radius, or inf for all pairs).
     pair_once : run the pair-once loops (compact kernel, reach 1).
     inv_h : 1 / h, if already at hand (else computed).
+    large : the large particles (ascending indices), if already at hand
+        (else found).
     """
 
-    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once, inv_h=None):
+    def __init__(self, loops, x, y, z, m, h, grid, reach, cutoff, pair_once, inv_h=None, large=None):
         self.loops = loops
         self.scheme = loops.scheme
         self.x, self.y, self.z, self.m, self.h = x, y, z, m, h
@@ -359,7 +364,12 @@ class Traversal:
         self.cutoff = float(cutoff) if math.isfinite(cutoff) else math.inf
         self.pair_once = pair_once
         self.hcut = math.inf if loops.uniform else large_cut(self.cs, reach, self.cutoff)
-        self.large = np.flatnonzero(h > self.hcut) if math.isfinite(self.hcut) else np.empty(0, np.int64)
+        if large is not None:
+            self.large = large
+        elif math.isfinite(self.hcut):
+            self.large = np.flatnonzero(h > self.hcut)
+        else:
+            self.large = np.empty(0, np.int64)
         self._large_grid = None
         self._kept = None  # (the partners kept: keep_partners, _Kept)
 
@@ -367,19 +377,36 @@ class Traversal:
         """The same grid and arrays with new smoothing lengths ``h`` (the
         particles whose h grew past the cut become large), and the partners
         kept (:meth:`keep_partners`). With ``changed`` (indices) only those
-        particles' h differ from this traversal's, whose 1 / h is then
-        updated in place (this traversal's is no longer valid)."""
-        if changed is None or self.loops.uniform:
-            inv_h = None
-        else:
+        particles' h differ from this traversal's, whose 1 / h and large
+        particles are then updated from theirs alone (this traversal's 1 / h
+        is no longer valid), and the kept partners note them
+        (:meth:`_partners_kept`)."""
+        inv_h = large = None
+        if changed is not None and not self.loops.uniform:
             inv_h = self.inv_h
             inv_h[changed] = 1.0 / h[changed]
+            large = self._large_after(h, changed)
         grid = (self.start, self.lo, self.nc, self.cs)
         t = Traversal(
-            self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, inv_h
+            self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, inv_h, large
         )
-        t._kept = self._kept
+        kept = t._kept = self._kept
+        if kept is not None and kept.changed is not None:
+            if changed is None:
+                kept.changed = None
+            else:
+                kept.changed.append(changed)
         return t
+
+    def _large_after(self, h, changed):
+        """The large particles once the particles ``changed`` (indices) have
+        the h of ``h``: this traversal's that still are and the changed that
+        now are, ascending, as ``np.flatnonzero(h > hcut)`` would give them
+        (the others' h are this traversal's) without a pass over every h."""
+        if not math.isfinite(self.hcut):
+            return self.large
+        still = self.large[h[self.large] > self.hcut]
+        return np.union1d(still, changed[h[changed] > self.hcut])
 
     #: with a per-particle h the partners kept are those within KEEP_GROW
     #: times the radius, and the force loop takes those of a cell if no h
@@ -465,10 +492,20 @@ class Traversal:
         if kept.h is None:
             return kept.masks, kept.moff, _NO_CELLS, kept.poff, kept.pc, _NO_CELLS
         ok = np.ones(len(self.start) - 1, dtype=np.bool_)
+        # only the particles whose h changed since can have grown or be stale
+        # (two passes over every h fewer: in disc2d-full at 1e6 the Newton
+        # sweeps change 2-3% of them, benchmarks/RESULTS.md, session 23)
+        if kept.changed is None:
+            idx = np.arange(len(self.h))
+            fresh = np.equal(self.h, kept.h)
+        else:
+            idx = np.concatenate(kept.changed) if kept.changed else np.empty(0, np.int64)
+            fresh = np.ones(len(self.h), dtype=np.bool_)
+            fresh[idx] = np.equal(self.h[idx], kept.h[idx])
         clear_around_grown(
-            self.x, self.y, self.z, self.h, kept.h, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
+            idx, self.x, self.y, self.z, self.h, kept.h, self.KEEP_USE, self.lo, self.nc, self.cs, self.loops.dim, ok
         )
-        return kept.masks, kept.moff, ok, kept.poff, kept.pc, np.equal(self.h, kept.h)
+        return kept.masks, kept.moff, ok, kept.poff, kept.pc, fresh
 
     def large_grid(self):
         """The large particles' grid (:func:`toystar.neighbours.cells.large_grid`)

@@ -335,15 +335,17 @@ def newton_h(h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
     so a later sweep takes only the active particles: :func:`newton_h_subset`.)
 
     This is the first sweep: it opens every bracket (lo = 0, hi = inf) and
-    clears ``took`` before the step, so the four arrays need no setting
-    beforehand (in the same pass; each was a pass of its own).
+    sets ``took`` and ``active`` of every particle, so the four arrays need
+    no setting beforehand; ``lo`` and ``hi`` are stored for the active
+    particles only, the only ones a later sweep reads (16 bytes a particle
+    fewer written: disc2d-full at 1e6 leaves about 1 in 1000 active).
     """
     count = 0
     for i in prange(h.shape[0]):
-        lo[i] = 0.0
-        hi[i] = math.inf
-        took[i] = False
-        if _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
+        again, lo_i, hi_i = _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, 0.0, math.inf, active, took)
+        if again:
+            lo[i] = lo_i
+            hi[i] = hi_i
             count += 1
     return count
 
@@ -353,44 +355,49 @@ def newton_h_subset(idx, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, ac
     """:func:`newton_h` for the particles ``idx`` only."""
     count = 0
     for k in prange(idx.shape[0]):
-        if _newton_step(idx[k], h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
+        i = idx[k]
+        again, lo_i, hi_i = _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo[i], hi[i], active, took)
+        lo[i] = lo_i
+        hi[i] = hi_i
+        if again:
             count += 1
     return count
 
 
 @interaction
 def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
-    """Particle i's step of :func:`newton_h`; returns whether it must be
-    summed again (``active``)."""
+    """Particle i's step of :func:`newton_h` from its bracket [``lo``,
+    ``hi``]; sets ``active[i]`` and ``took[i]`` and returns whether it must
+    be summed again (``active``) and the bracket after the step."""
     hi_ = h[i]
     rho_h = m[i] * (eta / hi_) ** DIM
     f = rho[i] - rho_h
     df = drho_dh[i] + DIM * rho_h / hi_
     if f < 0.0:
-        lo[i] = max(lo[i], hi_)
+        lo = max(lo, hi_)
     else:
-        hi[i] = min(hi[i], hi_)
+        hi = min(hi, hi_)
     step = hi_ - f / df if df > 0.0 else -1.0
-    newton = lo[i] <= step <= hi[i]
+    newton = lo <= step <= hi
     if not newton:  # (step = h at the root: kept, not bisected)
-        if math.isinf(hi[i]):
+        if math.isinf(hi):
             step = 2.0 * hi_
-        elif lo[i] == 0.0:
+        elif lo == 0.0:
             step = 0.5 * hi_
         else:
-            step = 0.5 * (lo[i] + hi[i])
+            step = 0.5 * (lo + hi)
     newton = newton and step <= h_max
     step = min(step, h_max)
     dh = step - hi_
     moved = abs(dh) > tol * hi_
     again = moved and not (newton and abs(dh) <= accept * hi_)
     active[i] = again
+    took[i] = moved
     if moved:
         h[i] = step
-        took[i] = True
         if not again:  # converged with this step: rho carried to h_new
             rho[i] += drho_dh[i] * dh
-    return again
+    return again, lo, hi
 
 
 @particle_loop
@@ -520,7 +527,8 @@ def forces(t, p, work, cfg, adaptive=False, dt=0.0):
     for the ideal gas, the predicted ``p.upred``; with ``adaptive`` the
     grad-h factor Omega. ``dt``: time since the last force evaluation (the
     Cullen-Dehnen switch differences div v over it; 0 at the start).
-    ``p.divv`` then holds this evaluation's div v."""
+    ``p.divv`` then holds this evaluation's div v (the array the density
+    loop wrote, which trades places with the last one's in ``work``)."""
     gamma = cfg.resolved_gamma()
     u = p.upred if cfg.eos == "adiabatic" else p.rho  # (p.rho: a placeholder, unread)
     if cfg.eos == "adiabatic":
@@ -536,10 +544,11 @@ def forces(t, p, work, cfg, adaptive=False, dt=0.0):
         sch.cullen_dehnen(
             p.alpha, p.dalpha, work["divv"], p.divv, dt, work["curl"], work["cs"], t.h, cfg.alpha_min, cfg.alpha_max
         )
-    if p.divv is not None:
-        p.divv[:] = work["divv"]
+    if p.divv is not None:  # (the two arrays trade places: no copy; the next density loop overwrites the other)
+        p.divv, work["divv"] = work["divv"], p.divv
+    divv = work["divv"] if p.divv is None else p.divv
     if cfg.balsara:
-        sch.balsara_factor(work["divv"], work["curl"], work["cs"], t.h, work["balsara"])
+        sch.balsara_factor(divv, work["curl"], work["cs"], t.h, work["balsara"])
     beta_over_alpha = cfg.beta / cfg.alpha if cfg.alpha > 0 else 0.0
     alpha_u = 1.0 if cfg.conductivity else 0.0
     cond_mode = 1 if cfg.conductivity and cfg.resolved_gravity() > 0 else 0  # (eq. 22 only when it matters)
