@@ -232,8 +232,9 @@ def test_fused_closing_kick_equals_the_separate_passes(rng):
 @pytest.mark.parametrize("dim", [1, 2])
 @pytest.mark.parametrize("scheme", ["report", "standard"])
 def test_passes_over_the_active_components_equal_the_full_passes(dim, scheme):
-    # the drift, the closing kick and the reorder touch components 0 .. dim - 1
-    # only (Particles.dim); the others are zero, so a run whose passes go over
+    # the drift, the closing kick, the prediction of v and the reorder touch
+    # components 0 .. dim - 1 only (Particles.dim; the vectors are stored
+    # component by component); the others are zero, so a run whose passes go over
     # all three (p.dim = 3) computes the same bits, and they stay zero. And the
     # reorder leaves equal masses and a fixed h in place (Particles.uniform):
     # the same bits as permuting them
@@ -252,10 +253,11 @@ def test_passes_over_the_active_components_equal_the_full_passes(dim, scheme):
     full.run()
     assert lean.p.dim == dim and (lean.scheme_name == "standard") == (scheme == "standard")
     assert lean.p.uniform == (("mass", "h") if scheme == "report" else ("mass",))
-    for name in ("pos", "vel", "acc", "rho", "pressure", "mass", "h", "ids", "body"):
+    vectors = ("pos", "vel", "acc") + (("vpred",) if scheme == "standard" else ())
+    for name in vectors + ("rho", "pressure", "mass", "h", "ids", "body"):
         np.testing.assert_array_equal(getattr(lean.p, name), getattr(full.p, name), err_msg=name)
-    for name in ("pos", "vel", "acc"):
-        assert not getattr(lean.p, name)[:, dim:].any()
+    for name in vectors:  # (stored component by component: the passes skip whole arrays)
+        assert not getattr(lean.p, name)[:, dim:].any() and getattr(lean.p, name).flags.f_contiguous, name
     assert lean.step_number > 3 and np.abs(lean.p.vel[:, :dim]).max() > 0.1  # (it moved)
 
 

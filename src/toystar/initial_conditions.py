@@ -163,7 +163,7 @@ def make_bodies(bodies, dim, seed, h):
     rng = np.random.default_rng(seed)
     n = sum(b.n_particles for b in bodies)
     # filled body by body in place: one copy of the state at a time
-    pos, vel = component_array(n), np.zeros((n, 3))
+    pos, vel = component_array(n), component_array(n)
     mass, tag = np.empty(n), np.empty(n, dtype=np.int32)
     first = 0
     for b_index, b in enumerate(bodies):

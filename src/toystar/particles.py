@@ -24,12 +24,13 @@ def _gather_first(perm, dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o, mov
 
 
 @pjit
-def _gather_second(perm, vel, ids, vel_o, ids_o):
-    """new[i] = old[perm[i]] for velocities and ids in one parallel pass."""
+def _gather_second(perm, dim, vel, ids, vel_o, ids_o):
+    """new[i] = old[perm[i]] for velocities and ids in one parallel pass;
+    the velocity components beyond ``dim`` (zero) are set to zero, not read."""
     for i in prange(perm.shape[0]):
         j = perm[i]
         for k in range(3):
-            vel_o[i, k] = vel[j, k]
+            vel_o[i, k] = vel[j, k] if k < dim else 0.0
         ids_o[i] = ids[j]
 
 
@@ -91,8 +92,9 @@ class Particles:
 
     Attributes
     ----------
-    pos, vel, acc : (N, 3) position, velocity, acceleration; ``pos`` and
-        ``acc`` are stored component by component (:func:`component_array`).
+    pos, vel, acc : (N, 3) position, velocity, acceleration, stored component
+        by component (:func:`component_array`), so that a pass over them
+        below 3D touches the components of the run's dimension only.
     mass, h : (N,) mass and smoothing length.
     rho, pressure : (N,) density and pressure from the last force evaluation.
     ids : (N,) int64 particle ids, 1..N, fixed for the run.
@@ -106,8 +108,9 @@ class Particles:
     vsig : (N,) signal speed of the last force evaluation (Courant step).
     dalpha : (N,) d alpha / dt of a viscosity switch (evolved like u).
     divv : (N,) div v of the last force evaluation (viscosity switches).
-    vpred, upred : velocities (N, 3) and u (N,) the forces see: the
-        leapfrog's prediction to the time of the force evaluation.
+    vpred, upred : velocities (N, 3), stored as ``vel``, and u (N,) the
+        forces see: the leapfrog's prediction to the time of the force
+        evaluation.
 
     uniform : names among ``mass`` and ``h`` whose values are all equal
         for the whole run (the run says so): a reorder leaves them in place.
@@ -149,7 +152,7 @@ class Particles:
         n = len(pos)
         return cls(
             pos=as_component_array(pos),
-            vel=np.ascontiguousarray(vel, dtype=np.float64),
+            vel=as_component_array(vel),
             acc=component_array(n),
             mass=np.ascontiguousarray(mass, dtype=np.float64),
             h=np.ascontiguousarray(h, dtype=np.float64),
@@ -202,7 +205,7 @@ class Particles:
         h_o = _recast(self.pressure, h) if move_h else h
         _gather_first(perm, self.dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o, move_mass, move_h)
         vel_o, ids_o = _recast(pos, vel), _recast(mass if move_mass else self.rho, ids)
-        _gather_second(perm, vel, ids, vel_o, ids_o)
+        _gather_second(perm, self.dim, vel, ids, vel_o, ids_o)
         acc, rho = _recast(vel, self.acc), _recast(ids, self.rho)
         pressure = _recast(h, self.pressure) if move_h else self.pressure
         self.pos, self.vel, self.mass, self.h, self.ids, self.body = pos_o, vel_o, mass_o, h_o, ids_o, body_o
@@ -213,10 +216,15 @@ class Particles:
             if arr is None:
                 continue
             spare = self._spare.get(name)
-            if spare is None or spare.shape != arr.shape:
-                spare = np.empty_like(arr)
+            vectors = arr.ndim == 2 and arr.shape[1] == 3 and arr.flags.f_contiguous
+            if spare is None or spare.shape != arr.shape or (vectors and not spare.flags.f_contiguous):
+                # (a vector's components past dim are zero: the spare's too, never written)
+                spare = component_array(len(arr)) if vectors else np.empty_like(arr)
             if arr.ndim == 1:
                 _gather(perm, arr, spare)
+            elif vectors:  # (component by component: vpred, stored as vel)
+                for k in range(self.dim):
+                    _gather(perm, arr[:, k], spare[:, k])
             else:
                 _gather_rows(perm, arr.reshape(len(arr), -1), spare.reshape(len(arr), -1))
             setattr(self, name, spare)

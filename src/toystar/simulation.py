@@ -22,7 +22,7 @@ from .initial_conditions import file_particles, make_bodies
 from .integrators import INTEGRATORS
 from .kernels import get_kernel
 from .neighbours.cells import cell_side, sort_by_cell
-from .particles import as_component_array
+from .particles import as_component_array, component_array
 from .sph.build import Traversal, build
 from .sph.schemes import SCHEMES
 
@@ -59,10 +59,19 @@ def _courant_minima(h, vsig, acc, dim):
 
 @pjit
 def _predict(out, x, a, y):
-    """out = x + a y for (N, k) arrays, in one pass without temporaries."""
+    """out = x + a y for (N,) arrays, in one pass without temporaries."""
     for i in prange(out.shape[0]):
-        for k in range(out.shape[1]):
-            out[i, k] = x[i, k] + a * y[i, k]
+        out[i] = x[i] + a * y[i]
+
+
+@pjit
+def _predict_vectors(out, x, a, y, dim):
+    """out = x + a y for (N, 3) arrays, components 0 .. ``dim`` - 1 (the
+    others are zero in x and y, and are left as they are in ``out``)."""
+    for i in prange(out.shape[0]):
+        for k in range(3):
+            if k < dim:  # (unrolled, as range(dim) would not be)
+                out[i, k] = x[i, k] + a * y[i, k]
 
 
 @pjit
@@ -123,6 +132,7 @@ class Simulation:
                 self.p.h[:] = np.asarray(start_h)[self.p.body]
         self.threads = set_threads(cfg.threads, particles=self.p.n)
         self.p.pos = as_component_array(self.p.pos)  # the loops read the rows of pos.T
+        self.p.vel = as_component_array(self.p.vel)  # (the passes over it skip the zero components)
         self.p.dim = self.dim  # (the passes over vectors skip the zero components)
         self.p.bounds = None
         # h is fixed per particle for the whole run (set by the initial
@@ -264,12 +274,12 @@ class Simulation:
         """
         if self.scheme_name == "standard":
             if p.vpred is None or p.vpred.shape != p.vel.shape:
-                p.vpred = np.empty_like(p.vel)
-            _predict(p.vpred, p.vel, lag, p.acc)
+                p.vpred = component_array(p.n)  # (zeros: the components past dim stay so)
+            _predict_vectors(p.vpred, p.vel, lag, p.acc, self.dim)
             if self.evolves_u:
                 if p.upred is None or p.upred.shape != p.u.shape:
                     p.upred = np.empty_like(p.u)
-                _predict(p.upred.reshape(-1, 1), p.u.reshape(-1, 1), lag, p.du.reshape(-1, 1))
+                _predict(p.upred, p.u, lag, p.du)
         if self.cfg.adaptive_h:
             t = self._solve_h(p, dt=2.0 * lag)
             self.scheme.forces(t, p, self._work, self.cfg, adaptive=True, dt=2.0 * lag)

@@ -103,6 +103,8 @@ def evaluate(
         for name, key in (("vel", "vel"), ("u", "u"), ("alpha", "alpha_i")):
             value = getattr(params, key, None)
             setattr(p, name, None if value is None else np.ascontiguousarray(value, dtype=np.float64)[perm])
+        if p.vel is not None:  # (stored as a run stores it: the loops compiled once)
+            p.vel = component_array(npart, p.vel)
         p.vpred, p.upred = p.vel, p.u
         p.du, p.vsig, p.divv = np.empty(npart), np.empty(npart), np.empty(npart)
         params.resolved_gamma = lambda: params.gamma
