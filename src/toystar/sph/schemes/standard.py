@@ -346,7 +346,7 @@ def newton_h(h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
         if again:
             lo[i] = lo_i
             hi[i] = hi_i
-            count += 1
+        count += 1 if again else 0
     return count
 
 
@@ -368,24 +368,28 @@ def newton_h_subset(idx, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, ac
 def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active, took):
     """Particle i's step of :func:`newton_h` from its bracket [``lo``,
     ``hi``]; sets ``active[i]`` and ``took[i]`` and returns whether it must
-    be summed again (``active``) and the bracket after the step."""
+    be summed again (``active``) and the bracket after the step.
+
+    Written with selects, not branches (the sign of f is a coin toss), and
+    h_i and rho_i stored whether they changed or not (the same value when
+    not): the same results to the bit, and the first sweep in disc2d-full at
+    1e6 takes a median 4.35 ms against 5.7 (benchmarks/RESULTS.md, session
+    23)."""
     hi_ = h[i]
+    rho_i = rho[i]
+    drho_i = drho_dh[i]
     rho_h = m[i] * (eta / hi_) ** DIM
-    f = rho[i] - rho_h
-    df = drho_dh[i] + DIM * rho_h / hi_
-    if f < 0.0:
-        lo = max(lo, hi_)
-    else:
-        hi = min(hi, hi_)
+    f = rho_i - rho_h
+    df = drho_i + DIM * rho_h / hi_
+    light = f < 0.0  # (too little mass in the kernel: the root lies above h)
+    lo = max(lo, hi_) if light else lo
+    hi = hi if light else min(hi, hi_)
     step = hi_ - f / df if df > 0.0 else -1.0
-    newton = lo <= step <= hi
-    if not newton:  # (step = h at the root: kept, not bisected)
-        if math.isinf(hi):
-            step = 2.0 * hi_
-        elif lo == 0.0:
-            step = 0.5 * hi_
-        else:
-            step = 0.5 * (lo + hi)
+    newton = lo <= step and step <= hi
+    # outside the bracket: a doubling or halving while a side is open, else
+    # bisection (step = h at the root is inside: kept, not bisected)
+    other = 2.0 * hi_ if hi == math.inf else (0.5 * hi_ if lo == 0.0 else 0.5 * (lo + hi))
+    step = step if newton else other
     newton = newton and step <= h_max
     step = min(step, h_max)
     dh = step - hi_
@@ -393,10 +397,9 @@ def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active,
     again = moved and not (newton and abs(dh) <= accept * hi_)
     active[i] = again
     took[i] = moved
-    if moved:
-        h[i] = step
-        if not again:  # converged with this step: rho carried to h_new
-            rho[i] += drho_dh[i] * dh
+    h[i] = step if moved else hi_
+    # converged with this step: rho carried to h_new
+    rho[i] = rho_i + drho_i * dh if (moved and not again) else rho_i
     return again, lo, hi
 
 
