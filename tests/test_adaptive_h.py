@@ -173,6 +173,42 @@ def test_h_prediction_from_div_v_saves_density_sweeps(monkeypatch):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
+def test_following_the_changed_h_gives_the_passes_over_every_h(dim, monkeypatch):
+    # after a Newton sweep the traversal updates its large particles, and the
+    # kept partners their stale and grown particles, from the particles
+    # whose h changed (Traversal.with_h, _partners_kept) while they are few
+    # (Traversal.FEW); from every h otherwise: the same run to the bit
+    from toystar.sph.build import Traversal
+
+    followed = []
+    kept = Traversal._partners_kept
+
+    def spy(self):
+        if self._kept is not None and self._kept.h is not None:
+            followed.append(self._kept.changed is not None and sum(map(len, self._kept.changed)) > 0)
+        return kept(self)
+
+    monkeypatch.setattr(Traversal, "_partners_kept", spy)
+
+    def run(few):
+        monkeypatch.setattr(Traversal, "FEW", few)
+        followed.clear()
+        cfg = _star(dim, {2: 1500, 3: 2500}[dim], steps=8, output_every=8, dt=0.002, viscosity="monaghan")
+        sim = Simulation(cfg)
+        sim.p.vel[:, :dim] += 0.3 * sim.p.pos[:, :dim]  # (expanding: h grows, some particles become large)
+        for _ in range(8):
+            sim.advance()
+        o = np.argsort(sim.p.ids)
+        return [a[o] for a in (sim.p.pos, sim.p.vel, sim.p.h, sim.p.acc, sim.p.rho)], list(followed)
+
+    every, none_followed = run(0.0)
+    changed, some_followed = run(1.0)
+    assert not any(none_followed) and sum(some_followed) >= 5
+    for a, b in zip(every, changed, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
 def test_partners_kept_by_the_density_loop_give_the_forces_found_afresh(dim, monkeypatch):
     # the force loop takes the pair-once partners the first density sweep
     # kept as masks (toystar.sph.build.Traversal.keep_partners): a superset,

@@ -382,21 +382,28 @@ class Traversal:
         is no longer valid), and the kept partners note them
         (:meth:`_partners_kept`)."""
         inv_h = large = None
+        few = changed is not None and len(changed) <= self.FEW * len(h)
         if changed is not None and not self.loops.uniform:
             inv_h = self.inv_h
             inv_h[changed] = 1.0 / h[changed]
-            large = self._large_after(h, changed)
+            large = self._large_after(h, changed) if few else None
         grid = (self.start, self.lo, self.nc, self.cs)
         t = Traversal(
             self.loops, self.x, self.y, self.z, self.m, h, grid, self.reach, self.cutoff, self.pair_once, inv_h, large
         )
         kept = t._kept = self._kept
         if kept is not None and kept.changed is not None:
-            if changed is None:
-                kept.changed = None
-            else:
+            if few and sum(len(c) for c in kept.changed) + len(changed) <= self.FEW * len(h):
                 kept.changed.append(changed)
+            else:  # (many: the passes over every h are cheaper, and take no memory)
+                kept.changed = None
         return t
+
+    #: with_h follows the particles whose h changed (not every h) while they
+    #: are at most this fraction of them (2-3% in disc2d-full's sweeps; at a
+    #: run's first evaluation, from a guessed h, nearly all change in several
+    #: sweeps: their indices would take more memory than the state)
+    FEW = 0.125
 
     def _large_after(self, h, changed):
         """The large particles once the particles ``changed`` (indices) have
