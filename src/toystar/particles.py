@@ -46,18 +46,9 @@ def _recast(buf, like):
 
 
 @pjit
-def _gather_rows(perm, src, dst):
-    """dst[i] = src[perm[i]] for (N, k) arrays, in parallel."""
-    for i in prange(perm.shape[0]):
-        j = perm[i]
-        for k in range(src.shape[1]):
-            dst[i, k] = src[j, k]
-
-
-@pjit
 def _gather(perm, src, dst):
-    """dst[i] = src[perm[i]] for (N,) arrays, in parallel (:func:`_gather_rows`
-    with its inner loop of one: 1.7x faster)."""
+    """dst[i] = src[perm[i]] for (N,) arrays, in parallel (one component of
+    a vector too: 1.7x faster than a loop over the components within)."""
     for i in prange(perm.shape[0]):
         dst[i] = src[perm[i]]
 
@@ -216,16 +207,13 @@ class Particles:
             if arr is None:
                 continue
             spare = self._spare.get(name)
-            vectors = arr.ndim == 2 and arr.shape[1] == 3 and arr.flags.f_contiguous
-            if spare is None or spare.shape != arr.shape or (vectors and not spare.flags.f_contiguous):
+            if spare is None or spare.shape != arr.shape:
                 # (a vector's components past dim are zero: the spare's too, never written)
-                spare = component_array(len(arr)) if vectors else np.empty_like(arr)
+                spare = np.empty_like(arr) if arr.ndim == 1 else component_array(len(arr))
             if arr.ndim == 1:
                 _gather(perm, arr, spare)
-            elif vectors:  # (component by component: vpred, stored as vel)
+            else:  # (a vector, vpred: component by component, as vel is stored)
                 for k in range(self.dim):
                     _gather(perm, arr[:, k], spare[:, k])
-            else:
-                _gather_rows(perm, arr.reshape(len(arr), -1), spare.reshape(len(arr), -1))
             setattr(self, name, spare)
             self._spare[name] = arr

@@ -547,11 +547,10 @@ def forces(t, p, work, cfg, adaptive=False, dt=0.0):
         sch.cullen_dehnen(
             p.alpha, p.dalpha, work["divv"], p.divv, dt, work["curl"], work["cs"], t.h, cfg.alpha_min, cfg.alpha_max
         )
+    if cfg.balsara:
+        sch.balsara_factor(work["divv"], work["curl"], work["cs"], t.h, work["balsara"])
     if p.divv is not None:  # (the two arrays trade places: no copy; the next density loop overwrites the other)
         p.divv, work["divv"] = work["divv"], p.divv
-    divv = work["divv"] if p.divv is None else p.divv
-    if cfg.balsara:
-        sch.balsara_factor(divv, work["curl"], work["cs"], t.h, work["balsara"])
     beta_over_alpha = cfg.beta / cfg.alpha if cfg.alpha > 0 else 0.0
     alpha_u = 1.0 if cfg.conductivity else 0.0
     cond_mode = 1 if cfg.conductivity and cfg.resolved_gravity() > 0 else 0  # (eq. 22 only when it matters)
