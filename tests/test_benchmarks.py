@@ -1,0 +1,42 @@
+"""The benchmarks' own checks: benchmarks/pair_floor.py's C pair terms do
+toystar's arithmetic, over the exact pairs."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+sys.path.insert(0, str(BENCHMARKS))
+import pair_floor  # noqa: E402
+
+
+def test_pair_list_is_every_pair_within_the_larger_support():
+    """pairs_of against all pairs (an N x N oracle): r < 2 max(h_i, h_j), each once, j > i."""
+    rng = np.random.default_rng(3)
+    n = 600
+    x, y = rng.random(n), rng.random(n)
+    h = 0.02 * (1.0 + rng.random(n))
+    off, pj = pair_floor.pairs_of(x, y, h)
+    r = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
+    i, j = np.nonzero(np.triu(r < 2.0 * np.maximum(h[:, None], h[None, :]), k=1))
+    assert np.array_equal(off, np.concatenate([[0], np.cumsum(np.bincount(i, minlength=n))]))
+    assert np.array_equal(pj, j)  # (np.nonzero's order: by i, then j)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="pair_floor.c needs gcc")
+def test_c_pair_terms_match_toystar(tmp_path):
+    """disc2d-full at N = 3000: C's rho, a_x and du/dt equal toystar's to
+    1e-10 of their largest value (round-off: about 1e-15 measured)."""
+    out = tmp_path / "floor.json"
+    cmd = [sys.executable, str(BENCHMARKS / "pair_floor.py"), "--n", "3000", "--repeats", "1", "--out", str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    result = json.loads(out.read_text())
+    assert set(result["max_relative_difference"]) == {"rho", "ax", "du"}
+    assert max(result["max_relative_difference"].values()) < 1e-10
+    assert 6.0 < result["pairs_per_particle"] < 12.0  # (8.7 at 1e6: h = 1.2 spacings, eta = 1.2)
