@@ -59,6 +59,7 @@ class Capture:
         def force(F, acc):
             loop(F, acc)
             self.seen = (t, tuple(np.array(a) if isinstance(a, np.ndarray) else a for a in F), np.array(acc))
+            del t.force  # (the loop itself from now on: the copies took some 15 ms a call)
 
         t.force = force
         return self._scheme.forces(t, p, work, cfg, **kw)
