@@ -13,14 +13,20 @@
  *   force (Price 2012, eqs. 34-35 and 101-102; Monaghan 1997, eq. 4.10):
  *     g = pr_i F_i + pr_j F_j + Pi_ij F_bar, du/dt of both sides, v_sig.
  *
+ * Also the gather form (every pair twice, once from each side, over the
+ * CSR goff/gpj of all partners), whose inner loops have no stores and so
+ * vectorise (#pragma omp simd): how far SIMD at full occupancy takes the
+ * same terms.
+ *
  * Serial: it is compared with toystar's loops at one thread. Each array
  * starts at its own offset within a page (a set of arrays that all start
  * on a page boundary shares the L1's sets and 4K-aliases its stores: in a
  * first version the force loop took 29 ns a pair against 19).
  *
- * Usage: pair_floor DIR N PAIRS REPEATS BETA_OVER_ALPHA; reads DIR/<name>.bin (float64,
- * off int64, pj int32), writes DIR/rho_sum.bin, DIR/ax.bin, DIR/du.bin and prints one
- * JSON line of timings (seconds).
+ * Usage: pair_floor DIR N PAIRS REPEATS BETA_OVER_ALPHA; reads DIR/<name>.bin
+ * (float64; off, goff int64; pj, gpj int32), writes DIR/rho_sum.bin, ax.bin,
+ * du.bin (pair once) and rho_gather.bin, ax_gather.bin (gather) and prints
+ * one JSON line of timings (seconds).
  */
 #include <math.h>
 #include <stdio.h>
@@ -162,6 +168,77 @@ static void force(long n, int cached, const double *restrict x, const double *re
   }
 }
 
+/* the density sums of each particle over all its partners: no stores in the inner loop */
+static void density_gather(long n, const double *restrict x, const double *restrict y, const double *restrict m,
+                           const double *restrict inv_h, const double *restrict vx, const double *restrict vy,
+                           const long *restrict goff, const int *restrict gpj, double *restrict rho,
+                           double *restrict drho, double *restrict divv, double *restrict curl) {
+  for (long i = 0; i < n; i++) {
+    double xi = x[i], yi = y[i], ihi = inv_h[i], vxi = vx[i], vyi = vy[i];
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+#pragma omp simd reduction(+ : s0, s1, s2, s3)
+    for (long k = goff[i]; k < goff[i + 1]; k++) {
+      int j = gpj[k];
+      double dx = xi - x[j], dy = yi - y[j];
+      double r = sqrt(dx * dx + dy * dy), qi = r * ihi, fi, dfi;
+      cubic(qi, &fi, &dfi);
+      double wx = vxi - vx[j], wy = vyi - vy[j];
+      double w = m[j] * dfi / (r > 1e-300 ? r : 1e-300);
+      s0 += m[j] * fi;
+      s1 += m[j] * qi * dfi;
+      s2 += w * (wx * dx + wy * dy);
+      s3 += w * (wx * dy - wy * dx);
+    }
+    rho[i] = s0;
+    drho[i] = s1;
+    divv[i] = s2;
+    curl[i] = s3;
+  }
+}
+
+/* the force sums of each particle over all its partners, the kernels evaluated again. Over
+ * the exact pairs (r < 2 max(h_i, h_j)) the larger side's gradient never vanishes (r > 0), so
+ * the pair-once loop's test for neighbours (vsp zero where both gradients are) is left out:
+ * vectorised, that select took the loop from 177 to 305 ms at 1e6. */
+static void force_gather(long n, const double *restrict x, const double *restrict y, const double *restrict m,
+                         const double *restrict inv_h, const double *restrict vx, const double *restrict vy,
+                         const double *restrict pr, const double *restrict rho, const double *restrict cs,
+                         const double *restrict alpha, double boa, const long *restrict goff,
+                         const int *restrict gpj, double *restrict ax, double *restrict ay, double *restrict du,
+                         double *restrict vsig, double sig) {
+  for (long i = 0; i < n; i++) {
+    double xi = x[i], yi = y[i], ihi = inv_h[i], vxi = vx[i], vyi = vy[i];
+    double pri = pr[i], rhoi = rho[i], ci = cs[i], alphai = alpha[i];
+    double norm_i = sig * ihi * ihi * ihi;
+    double sx = 0.0, sy = 0.0, sdu = 0.0, svs = 2.0 * ci;
+#pragma omp simd reduction(+ : sx, sy, sdu) reduction(max : svs)
+    for (long k = goff[i]; k < goff[i + 1]; k++) {
+      int j = gpj[k];
+      double dx = xi - x[j], dy = yi - y[j];
+      double r2 = dx * dx + dy * dy, r = sqrt(r2), inv_r = r2 > 0.0 ? r / r2 : 0.0, ihj = inv_h[j], f, df;
+      cubic(r * ihi, &f, &df);
+      double fi = norm_i * df * inv_r;
+      cubic(r * ihj, &f, &df);
+      double fj = sig * ihj * ihj * ihj * df * inv_r;
+      double vr = (vxi - vx[j]) * dx + (vyi - vy[j]) * dy;
+      double w = vr * inv_r;
+      w = w < 0.0 ? w : 0.0;
+      double v_sig = 0.5 * (alphai + alpha[j]) * (0.5 * (ci + cs[j]) - boa * w);
+      double visc = -v_sig * w * (fi + fj) / (rhoi + rho[j]);
+      double g = pri * fi + pr[j] * fj + visc;
+      double vsp = ci + cs[j] - 3.0 * w;
+      sdu += m[j] * (pri * fi + 0.5 * visc) * vr;
+      svs = svs > vsp ? svs : vsp;
+      sx -= m[j] * g * dx;
+      sy -= m[j] * g * dy;
+    }
+    ax[i] = sx;
+    ay[i] = sy;
+    du[i] = sdu;
+    vsig[i] = svs;
+  }
+}
+
 static int cmp(const void *a, const void *b) {
   double u = *(const double *)a, v = *(const double *)b;
   return (u > v) - (u < v);
@@ -192,11 +269,16 @@ int main(int argc, char **argv) {
   double *alpha = load(dir, "alpha", 8, n);
   long *off = load(dir, "off", 8, n + 1);
   int *pj = load(dir, "pj", 4, pairs > 0 ? pairs : 1);
+  long *goff = load(dir, "goff", 8, n + 1);
+  int *gpj = load(dir, "gpj", 4, pairs > 0 ? 2 * pairs : 1);
   double *s_rho = room(8 * n), *s_drho = room(8 * n), *s_divv = room(8 * n), *s_curl = room(8 * n);
   double *ax = room(8 * n), *ay = room(8 * n), *du = room(8 * n), *vsig = room(8 * n);
   double *pc = room(24 * (pairs > 0 ? pairs : 1));
   const double sig = 10.0 / (7.0 * M_PI);
   double *td = malloc(repeats * 8), *tf = malloc(repeats * 8), *tff = malloc(repeats * 8);
+  double *tgd = malloc(repeats * 8), *tgf = malloc(repeats * 8);
+  double *g_rho = room(8 * n), *g_drho = room(8 * n), *g_divv = room(8 * n), *g_curl = room(8 * n);
+  double *g_ax = room(8 * n), *g_ay = room(8 * n), *g_du = room(8 * n), *g_vsig = room(8 * n);
   for (int rep = 0; rep < repeats; rep++) {
     memset(s_rho, 0, 8 * n);
     memset(s_drho, 0, 8 * n);
@@ -214,18 +296,27 @@ int main(int argc, char **argv) {
       force(n, cached, x, y, m, inv_h, vx, vy, pr, rho, cs, alpha, boa, off, pj, pc, ax, ay, du, vsig, sig);
       (cached ? tf : tff)[rep] = now() - t0;
     }
+    t0 = now();
+    density_gather(n, x, y, m, inv_h, vx, vy, goff, gpj, g_rho, g_drho, g_divv, g_curl);
+    tgd[rep] = now() - t0;
+    t0 = now();
+    force_gather(n, x, y, m, inv_h, vx, vy, pr, rho, cs, alpha, boa, goff, gpj, g_ax, g_ay, g_du, g_vsig, sig);
+    tgf[rep] = now() - t0;
   }
+  save(dir, "rho_gather", g_rho, n);
+  save(dir, "ax_gather", g_ax, n);
   save(dir, "rho_sum", s_rho, n);
   save(dir, "ax", ax, n);
   save(dir, "du", du, n);
-  double dmin = td[0], fmin = tf[0], ffmin = tff[0];
-  for (int k = 1; k < repeats; k++) {
-    dmin = td[k] < dmin ? td[k] : dmin;
-    fmin = tf[k] < fmin ? tf[k] : fmin;
-    ffmin = tff[k] < ffmin ? tff[k] : ffmin;
+  const char *names[] = {"density", "force", "force_fresh", "density_gather", "force_gather"};
+  double *times[] = {td, tf, tff, tgd, tgf};
+  printf("{");
+  for (int a = 0; a < 5; a++) {
+    double best = times[a][0];
+    for (int k = 1; k < repeats; k++) best = times[a][k] < best ? times[a][k] : best;
+    printf("%s\"%s_min\": %.6g, \"%s_median\": %.6g", a ? ", " : "", names[a], best, names[a],
+           median(times[a], repeats));
   }
-  printf("{\"density_min\": %.6g, \"density_median\": %.6g, \"force_min\": %.6g, \"force_median\": %.6g, "
-         "\"force_fresh_min\": %.6g, \"force_fresh_median\": %.6g}\n",
-         dmin, median(td, repeats), fmin, median(tf, repeats), ffmin, median(tff, repeats));
+  printf("}\n");
   return 0;
 }

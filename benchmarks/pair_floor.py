@@ -15,10 +15,15 @@ outputs. Then, on that state:
   here with gcc ``-O3 -march=native -ffast-math``, serial), over the exact
   pair list r < 2 max(h_i, h_j) (scipy's cKDTree: no search is timed in
   C): the density sums with the pair cache's stores, and the force loop
-  reading the cache and (``force_fresh``) computing the kernel again.
+  reading the cache and (``force_fresh``) computing the kernel again;
+* the same terms in the gather form (``density_gather``, ``force_gather``:
+  every pair twice, once from each side, the kernels evaluated afresh),
+  whose inner loops have no stores and vectorise (``#pragma omp simd``):
+  what SIMD at full occupancy buys against the scalar pair-once loops.
 
-The C results are checked against toystar's (rho, a_x, du/dt to 1e-10 of
-their largest value; exits 1 otherwise), so both did the same arithmetic.
+The C results are checked against toystar's (rho, a_x, du/dt of the
+pair-once terms, rho and a_x of the gather form, to 1e-10 of their largest
+value; exits 1 otherwise), so both did the same arithmetic.
 With ``--yardstick DIR`` (the team's C step: ``sph.c``, ``make_ic.py``)
 the C report-physics step is timed at the same N and one thread too, and
 ``floor_ratio`` = (C density + C force) / C step says how many C report
@@ -102,9 +107,23 @@ def pairs_of(x, y, h):
         keys.append(lo * n + hi)
     key = np.unique(np.concatenate(keys))
     i, j = key // n, key % n
+    return csr(i, j, n)
+
+
+def csr(i, j, n):
+    """Offsets (N + 1,) int64 and partners int32 of the pairs (i, j), sorted by i then j."""
+    order = np.lexsort((j, i))
     off = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(i, minlength=n), out=off[1:])
-    return off, j.astype(np.int32)
+    return off, j[order].astype(np.int32)
+
+
+def both_sides(off, pj):
+    """Every partner of each particle (the gather form's list) from the pairs j > i of :func:`pairs_of`."""
+    n = len(off) - 1
+    i = np.repeat(np.arange(n), np.diff(off))
+    j = pj.astype(np.int64)
+    return csr(np.concatenate([i, j]), np.concatenate([j, i]), n)
 
 
 def time_toystar(t, F, repeats):
@@ -135,7 +154,8 @@ def build(work):
     if gcc is None:
         sys.exit("pair_floor: gcc is not on the PATH; it is needed to build benchmarks/pair_floor.c")
     exe = work / "pair_floor"
-    cmd = [gcc, "-O3", "-march=native", "-ffast-math", "-o", str(exe), str(HERE / "pair_floor.c"), "-lm"]
+    cmd = [gcc, "-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-o", str(exe), str(HERE / "pair_floor.c")]
+    cmd.append("-lm")
     subprocess.run(cmd, check=True)
     return exe
 
@@ -153,12 +173,15 @@ def run_c(exe, work, t, F, repeats):
         np.ascontiguousarray(a, dtype=np.float64).tofile(work / f"{name}.bin")
     off.tofile(work / "off.bin")
     pj.tofile(work / "pj.bin")
+    goff, gpj = both_sides(off, pj)
+    goff.tofile(work / "goff.bin")
+    gpj.tofile(work / "gpj.bin")
     cmd = [str(exe), str(work), str(n), str(len(pj)), str(repeats), repr(float(F[7]))]
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
         sys.exit(f"pair_floor: the C terms failed ({out.returncode}): {out.stderr.strip()}")
     timing = json.loads(out.stdout.strip().splitlines()[-1])
-    result = {name: np.fromfile(work / f"{name}.bin") for name in ("rho_sum", "ax", "du")}
+    result = {name: np.fromfile(work / f"{name}.bin") for name in ("rho_sum", "ax", "du", "rho_gather", "ax_gather")}
     return timing, result, len(pj)
 
 
@@ -202,6 +225,8 @@ def main(argv=None):
         "rho": relative(sigma * t.inv_h**2 * (c["rho_sum"] + t.m), rho),
         "ax": relative(c["ax"], acc[:, 0]),
         "du": relative(c["du"], du),
+        "rho_gather": relative(sigma * t.inv_h**2 * (c["rho_gather"] + t.m), rho),
+        "ax_gather": relative(c["ax_gather"], acc[:, 0]),
     }
     out = {
         "n": n,
@@ -220,8 +245,10 @@ def main(argv=None):
     print(f"{'loop':<10} {'toystar ms':>11} {'C ms':>8} {'toystar ns/pair':>16} {'C ns/pair':>10}")
     for name, ts, cs in (("density", td, timing["density_min"]), ("force", tf, timing["force_min"])):
         print(f"{name:<10} {1e3 * ts:11.1f} {1e3 * cs:8.1f} {ts * ns:16.1f} {cs * ns:10.1f}")
-    fresh = timing["force_fresh_min"]
-    print(f"{'force, no cache':<16} {'':5} {1e3 * fresh:8.1f} {'':16} {fresh * ns:10.1f}")
+    for name, key in (("force, no cache", "force_fresh"), ("density, gather", "density_gather")):
+        print(f"{name:<16} {'':5} {1e3 * timing[key + '_min']:8.1f} {'':16} {timing[key + '_min'] * ns:10.1f}")
+    print(f"{'force, gather':<16} {'':5} {1e3 * timing['force_gather_min']:8.1f} {'':16} ", end="")
+    print(f"{timing['force_gather_min'] * ns:10.1f}")
     if "floor_ratio" in out:
         step = out["yardstick_step"]
         print(f"C report step {1e3 * step:.1f} ms; C pair terms / C step = {out['floor_ratio']:.2f}")

@@ -30,13 +30,14 @@ def test_pair_list_is_every_pair_within_the_larger_support():
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="pair_floor.c needs gcc")
 def test_c_pair_terms_match_toystar(tmp_path):
-    """disc2d-full at N = 3000: C's rho, a_x and du/dt equal toystar's to
-    1e-10 of their largest value (round-off: about 1e-15 measured)."""
+    """disc2d-full at N = 3000: C's rho, a_x and du/dt, pair once, and rho
+    and a_x of the gather form equal toystar's to 1e-10 of their largest
+    value (round-off: about 1e-15 measured)."""
     out = tmp_path / "floor.json"
     cmd = [sys.executable, str(BENCHMARKS / "pair_floor.py"), "--n", "3000", "--repeats", "1", "--out", str(out)]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     result = json.loads(out.read_text())
-    assert set(result["max_relative_difference"]) == {"rho", "ax", "du"}
+    assert set(result["max_relative_difference"]) == {"rho", "ax", "du", "rho_gather", "ax_gather"}
     assert max(result["max_relative_difference"].values()) < 1e-10
     assert 6.0 < result["pairs_per_particle"] < 12.0  # (8.7 at 1e6: h = 1.2 spacings, eta = 1.2)
