@@ -127,7 +127,8 @@ def both_sides(off, pj):
 
 
 def time_toystar(t, F, repeats):
-    """Best of ``repeats`` of toystar's density sweep and force loop on ``t``."""
+    """Best of ``repeats`` of toystar's density sweep and force loop on ``t``;
+    returns the two times, rho and du/dt (the force loop writes ``F[5]``)."""
     from types import SimpleNamespace
 
     from toystar.particles import component_array
@@ -137,16 +138,15 @@ def time_toystar(t, F, repeats):
     p = SimpleNamespace(rho=np.empty(n), vpred=F[0])
     work = standard.work_arrays(n, 2)
     best_d = best_f = math.inf
-    F = list(F)
     acc = component_array(n)
     for _ in range(repeats):
         s = time.perf_counter()
         standard.density(t, p, work, None)
         best_d = min(best_d, time.perf_counter() - s)
         s = time.perf_counter()
-        t.force(tuple(F), acc)
+        t.force(F, acc)
         best_f = min(best_f, time.perf_counter() - s)
-    return best_d, best_f, p.rho, acc, F[5]
+    return best_d, best_f, p.rho, F[5]
 
 
 def build(work):
@@ -154,8 +154,8 @@ def build(work):
     if gcc is None:
         sys.exit("pair_floor: gcc is not on the PATH; it is needed to build benchmarks/pair_floor.c")
     exe = work / "pair_floor"
-    cmd = [gcc, "-O3", "-march=native", "-ffast-math", "-fopenmp-simd", "-o", str(exe), str(HERE / "pair_floor.c")]
-    cmd.append("-lm")
+    flags = ["-O3", "-march=native", "-ffast-math", "-fopenmp-simd"]
+    cmd = [gcc, *flags, "-o", str(exe), str(HERE / "pair_floor.c"), "-lm"]
     subprocess.run(cmd, check=True)
     return exe
 
@@ -215,7 +215,7 @@ def main(argv=None):
         ap.error(f"--yardstick {args.yardstick}: no sph.c there; the folder must hold the yardstick")
     n = int(args.n)
     t, F, acc = capture(n)
-    td, tf, rho, _, du = time_toystar(t, F, args.repeats)
+    td, tf, rho, du = time_toystar(t, F, args.repeats)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         exe = build(work)
