@@ -62,6 +62,17 @@ def test_2d_modes_match_their_exact_frequencies_and_improve_with_n():
         assert abs(w / w0 - 1) < tol, (l, k, w / w0 - 1)
 
 
+def test_wendland_c2_resolves_the_bar_mode_at_its_default_eta():
+    # the relaxed glass of too few neighbours resists shear: measured at
+    # N = 1600 (four random starts) +0.5 to +1.0% at the default eta 1.4,
+    # +2.1 to +3.3% at eta 1.3 (docs/validation.md)
+    from toystar.kernels import KERNELS
+
+    assert KERNELS["wendland_c2"].eta == 1.4
+    w, w0, _, _ = linear_mode(2, 2, 0, 1600, "wendland_c2")
+    assert abs(w / w0 - 1) < 0.015
+
+
 def test_1d_modes_converge():
     # measured j = 3, 4 (l, k = (1, 1), (0, 2)): +0.35%, +1.5% at N = 50,
     # +0.11%, +0.57% at N = 100 (order about -1.5)

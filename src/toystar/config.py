@@ -117,7 +117,7 @@ class RunConfig(BaseModel):
         None,
         description=(
             'h / (m / rho)^(1/d) with `smoothing_length = "adaptive"`, in [0.5, 5]; default 1.2 (cubic, '
-            "Gaussian), 1.0 (quintic), 1.3, 1.45, 1.6 (Wendland C2, C4, C6)"
+            "Gaussian), 1.0 (quintic), 1.4, 1.45, 1.6 (Wendland C2, C4, C6)"
         ),
     )
     h_max: Positive | None = Field(

@@ -109,7 +109,7 @@ def mode_tolerance(l, k, dim):
     (3D, fewer particles per radius) per unit of l + 2k, the number of
     nodes and lobes a mode puts across the star (its wavelength is about
     2R / (l + 2k), resolved by fewer particles the higher the mode). (The
-    2D bar mode with the cubic spline stays +1.6% fast from N = 400 to 6400:
+    2D bar mode with the cubic spline stays +1.1 to +1.7% fast from N = 400 to 6400:
     a floor, like the fixed-h breathing mode's, not a resolution error.)"""
     if (l, k) in ((1, 0), (0, 1)):
         return 0.001

@@ -46,7 +46,12 @@ class Kernel:
 # 18 neighbours in 2D, 58 in 3D; Price 2012, sec. 3.2), 1.0 for the quintic
 # (support 3h: 28 and 113), and for the Wendland kernels growing with their
 # order, as Dehnen & Aly (2012, sec. 5) find they need more neighbours to
-# resolve what they can: 1.3, 1.45, 1.6.
+# resolve what they can: 1.4, 1.45, 1.6 (25, 26, 32 neighbours in 2D).
+# Wendland C2's is the smallest eta at which the relaxed star's 2D bar mode
+# is as good as the other Wendland kernels' (measured at N = 6400, four
+# random starts: +2.3 to +2.5% fast at eta 1.3, the cubic's h / spacing in
+# Dehnen & Aly's units, +1.6 to +1.8% at 1.35, +0.6 to +0.9% at 1.4, +0.4%
+# at 1.5; C4 at 1.45 +1.0%; docs/validation.md).
 #
 # SWIFT's h is the support radius H divided by gamma_K = H / (2 sigma_K),
 # sigma_K^2 = <r^2> / d the kernel's second moment (Dehnen & Aly 2012, table
@@ -58,7 +63,7 @@ KERNELS = {
     "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA),
     "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA),
     "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0),
-    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.3),
+    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4),
     "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45),
     "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490), 1.6),
 }
