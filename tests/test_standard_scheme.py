@@ -86,14 +86,16 @@ def test_standard_force_with_large_particles_equals_oracle(dim, pair_once, rng):
     # h over a factor of 10 and cells following the median h: half the
     # particles are large, and their pairs come from the wide stencil and the
     # large particles' grid, each side summing its own; with conductivity in
-    # 1D and 2D (the variants other tests compile too)
+    # 1D and 2D, and the Balsara limiter in 2D (the variants other tests
+    # compile too: the Sod tube's conductivity in 1D, the switch's restart
+    # test in 2D)
     n = 500
     pos, vel, m, _, u, alpha = _state(rng, n, dim, False, 0.0)
     h = 0.06 * (300 / n) ** (1 / dim) * np.exp(rng.uniform(0.0, math.log(10.0), n))
     kernel = KERNELS["cubic"]
     params = {
         "vel": vel, "u": u, "alpha_i": alpha, "eos": "adiabatic", "gamma": 5.0 / 3.0, "alpha": 1.0, "beta": 2.0,
-        "conductivity": dim < 3,
+        "conductivity": dim < 3, "balsara": dim == 2,
     }  # fmt: skip
     perm, p = sph.evaluate(
         pos, m, h, "cubic", dim, pair_once=pair_once, scheme="standard", standard=params, cell_quantile=0.5
@@ -101,8 +103,11 @@ def test_standard_force_with_large_particles_equals_oracle(dim, pair_once, rng):
     rho_o = oracle.density(pos, m, h, kernel, dim, 2.0)
     P_o = (5.0 / 3.0 - 1.0) * rho_o * u
     cs_o = np.sqrt(5.0 / 3.0 * P_o / rho_o)
+    balsara = p.balsara[np.argsort(perm)] if dim == 2 else None  # (the loop's own factors, in the input order)
+    if dim == 2:
+        assert 0.05 < balsara.mean() < 0.95  # (the limiter acts: neither all 1 nor all 0)
     acc_o, du_o, vs_o = oracle.standard_force(
-        pos, vel, m, h, P_o, rho_o, cs_o, alpha, 2.0, kernel, dim, 2.0, u=u if dim < 3 else None
+        pos, vel, m, h, P_o, rho_o, cs_o, alpha, 2.0, kernel, dim, 2.0, balsara=balsara, u=u if dim < 3 else None
     )
     np.testing.assert_allclose(p.rho, rho_o[perm], rtol=1e-12)
     np.testing.assert_allclose(p.acc[:, :dim], acc_o[perm], rtol=0, atol=1e-12 * np.abs(acc_o).max())

@@ -108,12 +108,21 @@ def test_balsara_and_conductivity_forces_equal_the_oracle_and_conserve_energy(gr
     np.testing.assert_allclose(p.acc[:, :dim], acc[perm], rtol=0, atol=1e-12 * np.abs(acc).max())
     np.testing.assert_allclose(p.du, du[perm], rtol=0, atol=1e-12 * np.abs(du).max())
     assert 0.05 < p.balsara.mean() < 0.95
-    # the conduction term alone moves heat between particles: sum m du = 0 to
-    # round-off, and heat flows from hot to cold
-    no_cond = {**base, "balsara": True}
-    _, q = sph.evaluate(pos, m, h, "cubic", dim, pair_once=pair_once, scheme="standard", standard=no_cond)
-    cond = p.du - q.du
+    # every pair term (pressure, viscosity, conduction) gives its two particles
+    # equal and opposite energy: sum_i m_i (v_i . a_i + du_i/dt) = 0 to
+    # round-off (p.acc holds no external force)
     mm = m[perm]
+    work = mm * np.sum(vel[perm, :dim] * p.acc[:, :dim], axis=1)
+    heat = mm * p.du
+    assert abs(np.sum(work + heat)) < 1e-13 * np.sum(np.abs(work) + np.abs(heat))
+    # the conduction term alone (the loop's du less the oracle's without it)
+    # moves heat between particles, from hot to cold: sum m du_cond = 0 to
+    # round-off. (The oracle, not a second compiled variant without
+    # conductivity: that is compiled by no other test.)
+    _, du_plain, _ = oracle.standard_force(
+        pos, vel, m, h, P, rho, cs, alpha, 2.0, kernel, dim, 2.0, balsara=p.balsara[inv],
+    )  # fmt: skip
+    cond = p.du - du_plain[perm]
     assert abs(np.sum(mm * cond)) < 1e-13 * np.sum(np.abs(mm * cond))
     assert np.corrcoef(cond, u[perm])[0, 1] < -0.3
 
