@@ -15,8 +15,9 @@ from toystar.cli import main
 from toystar.exports import read_splash
 from toystar.runner import OutputError
 
-# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("api")
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup),
+# with test_sweep.py after it (see there)
+pytestmark = pytest.mark.xdist_group("api-sweep")
 
 RUN_FILE = """
 dim = 2

@@ -17,8 +17,12 @@ import pytest
 from toystar.io.output import snapshot_paths
 from toystar.sweep import SweepError, load_sweep, run_sweep
 
-# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("sweep")
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup),
+# the group of test_api.py, whose module runs first: its README calls compile the loops
+# the sweeps' runs use (adaptive h, 2D cubic), so that on a cold numba cache the sweep's
+# dask workers load them instead of compiling them at once, beside the other worker's
+# compile of the same (benchmarks/RESULTS.md, session 26)
+pytestmark = pytest.mark.xdist_group("api-sweep")
 
 BASE = """
 dim = 2
