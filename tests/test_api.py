@@ -183,3 +183,8 @@ def test_cli_export(star, tmp_path):
     assert res.exit_code == 2 and "fits" in res.output
     res = CliRunner().invoke(main, ["export", str(tmp_path / "missing.h5"), "--to", "csv"])
     assert res.exit_code == 2 and "no such file" in res.output
+    # a run folder where a snapshot is asked for: said so, with its last snapshot
+    last = sorted((folder / "runs/star/snapshots").glob("snap_*.h5"))[-1]
+    for command in (["info"], ["export", "--to", "csv"]):
+        res = CliRunner().invoke(main, [command[0], str(folder / "runs/star"), *command[1:]])
+        assert res.exit_code == 2 and f"a folder, not a snapshot file; its last snapshot is {last}" in res.output

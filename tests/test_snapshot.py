@@ -132,8 +132,14 @@ def test_foreign_files_are_refused(tmp_path, run_folder):
     with h5py.File(wrong, "a") as f:
         del f["PartType0/Velocities"]
         f["PartType0/Velocities"] = np.zeros((3, 2))
+    run = tmp_path / "run"
+    (run / "snapshots").mkdir(parents=True)
+    for k in (0, 1):
+        (run / "snapshots" / f"snap_{k:04d}.h5").write_bytes(good.read_bytes())
     cases = {
         tmp_path / "absent.h5": "no such file",
+        run: f"run: a folder, not a snapshot file; its last snapshot is {run / 'snapshots' / 'snap_0001.h5'}",
+        run / "snapshots": "snapshots: a folder, not a snapshot file",
         text: "not a readable HDF5 file",
         truncated: "not a readable HDF5 file",
         empty: "no /PartType0 group",

@@ -251,6 +251,10 @@ def open_hdf5(path, error=None):
     ``error`` (an exception class, default :class:`SnapshotError`) naming it."""
     error = error or SnapshotError
     path = Path(path)
+    if path.is_dir():  # (a run folder for one of its snapshots: name the last)
+        snaps = sorted(Path(path, "snapshots").glob("snap_*.h5"))
+        hint = f"; its last snapshot is {snaps[-1]}" if snaps else ""
+        raise error(f"{path}: a folder, not a snapshot file{hint}")
     if not path.is_file():
         raise error(f"{path}: no such file")
     try:
