@@ -7,7 +7,7 @@ import numba
 import numpy as np
 import pytest
 
-from toystar import eos, sph
+from toystar import _numba, eos, sph
 from toystar.kernels import KERNELS
 from toystar.sph import oracle
 
@@ -236,3 +236,33 @@ def test_report_rows_that_sum_every_candidate_are_vectorised():
     assert all(found.values()), f"vector square roots in each row's LLVM IR: {found}"
     if _folds(2, loops.sum_all):
         assert all(masked.values()), f"masked vector loads in each row's LLVM IR: {masked}"
+
+
+@numba.njit(parallel=True, cache=True)
+def _take_rows(count, taken_by):
+    """The pair-once loops' dynamic rows (toystar.sph.traversal.density_pairs):
+    each row goes to the thread that takes it from the shared counter."""
+    taken = np.empty(1, dtype=np.int64)
+    taken[0] = 0
+    for _ in numba.prange(count):
+        while True:
+            t = _numba.fetch_add(taken, 0)
+            if t >= count:
+                break
+            taken_by[t] += 1
+    return taken[0]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_fetch_add_hands_every_row_to_exactly_one_taker(threads):
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        for count in (0, 1, 7, 10_000):
+            taken_by = np.zeros(count, dtype=np.int64)
+            end = _take_rows(count, taken_by)
+            assert np.all(taken_by == 1)
+            # every iteration of the prange ends on one take past the last row
+            assert end == 2 * count
+    finally:
+        numba.set_num_threads(before)

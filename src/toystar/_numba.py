@@ -40,6 +40,32 @@ def popcount(typingctx, word):
     return word(word), codegen
 
 
+@numba.extending.intrinsic
+def fetch_add(typingctx, counter, k):
+    """Atomically add 1 to ``counter[k]`` (an int64 array) and return the
+    value it held (LLVM's ``atomicrmw add``), for compiled code: the rows
+    of a parallel loop handed out one at a time to whichever thread is free
+    (:func:`toystar.sph.traversal.density_pairs`)."""
+    if not (
+        isinstance(counter, numba.types.Array)
+        and counter.dtype == numba.types.int64
+        and isinstance(k, numba.types.Integer)
+    ):
+        return None
+
+    def codegen(context, builder, signature, args):
+        from numba.core import cgutils
+
+        arrty, kty = signature.args
+        ary = context.make_array(arrty)(context, builder, args[0])
+        idx = context.cast(builder, args[1], kty, numba.types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, arrty, ary, [idx], wraparound=False)
+        one = context.get_constant(numba.types.int64, 1)
+        return builder.atomic_rmw("add", ptr, one, "monotonic")
+
+    return numba.types.int64(counter, k), codegen
+
+
 def _noalias_option() -> bool:
     """Teach numba's CPU target the option ``noalias``: its compiler has the
     flag (``Flags.noalias``: every pointer argument of the compiled function

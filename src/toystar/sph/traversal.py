@@ -64,7 +64,7 @@ import math
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from .._numba import popcount, prange
+from .._numba import fetch_add, popcount, prange
 from ..neighbours.cells import SUBDIVISION, box, cell_of, grid_point, stencil
 
 # Bound by toystar.sph.build for each compiled copy (see the module docstring).
@@ -385,6 +385,19 @@ def _force_extra(i, x, y, z, m, h, inv_h, cutoff, start, lo, nc, cs, hcut, B, F,
 # through its row in order): results do not depend on the thread count, as
 # with the gather loops, and are equal to them to round-off. In 1D the
 # single row is processed by one thread.
+#
+# Within a phase the rows are handed out one at a time to whichever thread
+# is free (a shared counter, toystar._numba.fetch_add; OpenMP's
+# schedule(dynamic, 1)), not split into one fixed block of rows a thread:
+# where the particles lie unevenly along the rows' axis (two unequal stars
+# side by side), one block held most of the work and the other thread
+# waited at the phase's end (8e5 and 2e5 particles in 2D, 2 threads: a step
+# 0.114 s -> 0.081 s; the symmetric disc2d level, ball3d 3% faster;
+# benchmarks/RESULTS.md, session 27). Which thread takes a row
+# does not change what the row writes, or in what order, so results stay
+# independent of the thread count. numba's own chunk size is not used: set
+# inside a compiled loop it stops numba's caching, and set from Python it
+# applies to the per-particle loops too.
 
 
 def _row_span(a, b, c, nc, start):
@@ -712,8 +725,15 @@ def mask_pass(x, y, z, h, cutoff, start, nc, plist, pcount, grow2, poff, rc2):
     if not UNIFORM_H:
         for i in prange(x.shape[0]):
             rc2[i] = grow2 * (cutoff * h[i]) ** 2
-    for t in prange(nc[0] * nc[1]):
-        _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, rc2, poff)
+    rows = nc[0] * nc[1]
+    taken = np.empty(1, dtype=np.int64)
+    taken[0] = 0  # (see density_pairs)
+    for _ in prange(rows):  # (rows handed out one at a time, as in density_pairs)
+        while True:
+            t = fetch_add(taken, 0)
+            if t >= rows:
+                break
+            _mask_row(x, y, z, h, cutoff, start, nc, t // nc[1], t % nc[1], plist, pcount, rc2, poff)
     total = np.int64(0)
     if not PAIR_CACHE:  # (no cache: no offsets)
         return total
@@ -750,16 +770,23 @@ def density_pairs(x, y, z, m, h, inv_h, cutoff, start, nc, D, plist, pcount, gro
     for i in prange(n):
         _density_self(np.int64(i), m, f0, df0, D)
     outer = 0 if DIM == 3 else 1
+    taken = np.empty(2, dtype=np.int64)  # (each phase's next row)
+    taken[0] = 0  # (by hand: after np.zeros a parallel function read it back as 0)
+    taken[1] = 0
     for colour in range(2):
         count = (nc[outer] - colour + 1) // 2
-        for t in prange(count):
-            u = colour + 2 * t
-            if outer == 0:
-                for b in range(nc[1]):
-                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D, plist, pcount, grow2, poff, pc)
-            else:
-                for a in range(nc[0]):
-                    _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D, plist, pcount, grow2, poff, pc)
+        for _ in prange(count):  # (a thread's first iteration takes rows until none is left)
+            while True:
+                t = fetch_add(taken, colour)
+                if t >= count:
+                    break
+                u = colour + 2 * t
+                if outer == 0:
+                    for b in range(nc[1]):
+                        _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, u, b, D, plist, pcount, grow2, poff, pc)
+                else:
+                    for a in range(nc[0]):
+                        _density_row(x, y, z, m, h, inv_h, cutoff, start, nc, a, u, D, plist, pcount, grow2, poff, pc)
     for i in prange(n):
         S.density_finish(i, h[i], D)
 
@@ -931,22 +958,29 @@ def force_pairs(
         az[i] = 0.0
         S.force_clear(i, F)
     outer = 0 if DIM == 3 else 1
+    taken = np.empty(2, dtype=np.int64)  # (each phase's next row)
+    taken[0] = 0  # (by hand: after np.zeros a parallel function read it back as 0)
+    taken[1] = 0
     for colour in range(2):
         count = (nc[outer] - colour + 1) // 2
-        for t in prange(count):
-            u = colour + 2 * t
-            if outer == 0:
-                for b in range(nc[1]):
-                    _force_row(
-                        x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az,
-                        plist, pcount, ok, poff, pc, fresh,
-                    )  # fmt: skip
-            else:
-                for a in range(nc[0]):
-                    _force_row(
-                        x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az,
-                        plist, pcount, ok, poff, pc, fresh,
-                    )  # fmt: skip
+        for _ in prange(count):  # (a thread's first iteration takes rows until none is left)
+            while True:
+                t = fetch_add(taken, colour)
+                if t >= count:
+                    break
+                u = colour + 2 * t
+                if outer == 0:
+                    for b in range(nc[1]):
+                        _force_row(
+                            x, y, z, m, h, inv_h, cutoff, start, nc, hcut, u, b, F, ax, ay, az,
+                            plist, pcount, ok, poff, pc, fresh,
+                        )  # fmt: skip
+                else:
+                    for a in range(nc[0]):
+                        _force_row(
+                            x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, u, F, ax, ay, az,
+                            plist, pcount, ok, poff, pc, fresh,
+                        )  # fmt: skip
     if not UNIFORM_H and large.shape[0] > 0:
         mark = B[6]
         # (two large particles may flag the same j from different threads:
