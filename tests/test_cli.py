@@ -129,6 +129,40 @@ def test_bench_json_small_case():
     assert abs(data["bytes_per_particle"] - expected) <= 1e-9 * max(expected, 1.0)
 
 
+def test_bench_binary_case_keeps_the_disc_spacing_in_two_unequal_stars():
+    import math
+
+    from toystar.bench import bench_case, case_config
+
+    n = 3000
+    disc, binary = case_config("disc2d", n, 2, "cubic"), case_config("binary2d", n, 2, "cubic")
+    big, small = binary.body
+    assert big.n_particles + small.n_particles == n and big.n_particles == 4 * small.n_particles
+    assert big.mass + small.mass == pytest.approx(2.0, rel=1e-15)
+    # the same mass per area in both stars, and h the same number of spacings
+    assert big.mass / big.radius**2 == pytest.approx(small.mass / small.radius**2, rel=1e-12)
+    spacing = math.sqrt(math.pi * (big.radius**2 + small.radius**2) / n)
+    assert binary.smoothing_length == pytest.approx(1.2 * spacing, rel=1e-12)
+    assert big.center[0] < -big.radius < 0 and small.center[0] > small.radius > 0  # apart along x
+    assert binary.smoothing_length == pytest.approx(math.sqrt(1.25) * disc.smoothing_length, rel=1e-12)
+    data = bench_case("binary2d", n, 2, repeats=1)
+    assert 12 < data["neighbours_per_particle"] < 19
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--case", "disc3d"), "Invalid value for '--case': 'disc3d' is not one of"),
+        (("--case", "disc2d", "--n", "0"), "Invalid value for '--n': 0 is not in the range x>=1"),
+        (("--case", "disc2d", "--repeats", "-1"), "Invalid value for '--repeats'"),
+    ],
+)
+def test_bench_bad_options_give_a_clear_message(args, message):
+    r = toystar("bench", *args, check=False)
+    assert r.returncode == 2
+    assert message in r.stderr and "Traceback" not in r.stderr
+
+
 def test_full_disk_gives_a_clear_message_and_keeps_earlier_snapshots(tmp_path, monkeypatch):
     import errno
 

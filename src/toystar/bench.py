@@ -6,7 +6,10 @@ disc (``disc2d``) or ball (``ball3d``) of radius 0.75 and mass 2 with
 h = 1.2 mean spacings, P = 0.1 rho^2, damping 1 and equilibrium gravity;
 ``disc2d-full`` adds adaptive h (eta = 1.2), Monaghan viscosity with the
 Cullen-Dehnen switch, the energy equation and Courant steps (the standard
-scheme; issue 7's definition).
+scheme; issue 7's definition). ``binary2d`` is ``disc2d``'s particles in
+two stars side by side along x, the second half the first's radius with a
+quarter of its particles (the same spacing and h): the rows of the
+pair-once loops then hold unequal work, which the threads must share out.
 Timings are the median of ``repeats`` steps after one warm-up step; the
 first force evaluation (JIT compilation or cache load) is reported
 separately. The standard table runs each case in a fresh process so that
@@ -24,7 +27,7 @@ import subprocess
 import sys
 import time
 
-CASES = {"disc2d": 2, "ball3d": 3, "rod1d": 1, "disc2d-full": 2}
+CASES = {"disc2d": 2, "ball3d": 3, "rod1d": 1, "disc2d-full": 2, "binary2d": 2}
 #: what a "-full" case adds to its base case: the physics of the standard
 #: scheme (adaptive h, Monaghan viscosity with the Cullen-Dehnen switch, the
 #: energy equation, Courant steps)
@@ -45,6 +48,14 @@ def case_config(case, n, threads, kernel):
     dim = CASES[case]
     R = 0.75
     volume = {1: 2 * R, 2: math.pi * R**2, 3: 4.0 / 3.0 * math.pi * R**3}[dim]
+    body = [{"n_particles": n, "mass": 2.0, "radius": R}]
+    if case == "binary2d":  # (areas 1 : 1/4, particles and masses 4 : 1)
+        volume *= 1.25
+        small = n // 5
+        body = [
+            {"n_particles": n - small, "mass": 2.0 * (n - small) / n, "radius": R, "center": [-1.0, 0.0]},
+            {"n_particles": small, "mass": 2.0 * small / n, "radius": 0.5 * R, "center": [1.0, 0.0]},
+        ]
     h = 1.2 * (volume / n) ** (1.0 / dim)
     data = {
         "dim": dim,
@@ -58,7 +69,7 @@ def case_config(case, n, threads, kernel):
         "damping": 1.0,
         "gravity": "equilibrium",
         "threads": threads,
-        "body": [{"n_particles": n, "mass": 2.0, "radius": R}],
+        "body": body,
     }
     if case.endswith("-full"):
         data.update(FULL)

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .bench import CASES
 from .config import ConfigError, load_config
 from .io.snapshot import SnapshotError
 from .runner import OutputError
@@ -357,11 +358,11 @@ def validate(quick, as_json, out, groups, workers):
 
 
 @main.command()
-@click.option("--case", default=None, help="One case, e.g. disc2d, ball3d.")
-@click.option("--n", "n", type=int, default=None, help="Particles of that case.")
-@click.option("--threads", type=int, default=None, help="Threads of that case.")
+@click.option("--case", default=None, type=click.Choice(sorted(CASES)), help="One case (default: the standard table).")
+@click.option("--n", "n", type=click.IntRange(min=1), default=None, help="Particles of that case.")
+@click.option("--threads", type=click.IntRange(min=1), default=None, help="Threads of that case.")
 @click.option("--kernel", default="cubic", type=click.Choice(["cubic", "gaussian"]))
-@click.option("--repeats", type=int, default=5, help="Timed steps after the warm-up.")
+@click.option("--repeats", type=click.IntRange(min=1), default=5, help="Timed steps after the warm-up.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON line per case.")
 @click.option("--large", is_flag=True, help="Add N = 4e6 to the standard table.")
 @_guarded
