@@ -82,7 +82,27 @@ def _compile(fn, flavour, globs, tag, cache=True):
     return numba.njit(cache=cache, no_cfunc_wrapper=True, nogil=True, error_model="numpy", **_FLAVOURS[flavour])(copy)
 
 
-def cache_loaded(dispatcher, key, name, tag):
+def with_codegen(dispatcher, dim, sum_all):
+    """Make ``dispatcher`` (a traversal called from Python) compile, or load
+    from numba's cache, under :func:`_codegen`'s LLVM options for ``dim``
+    and ``sum_all``, and only then: numba's hook for calls that match no
+    compiled version (``_compile_for_args``) sets them, so that a call that
+    runs compiled code sets none. (Set around every call, by
+    :class:`Traversal`, they took 0.12 ms a step, a third of a 400-particle
+    run's step: RESULTS.md, session 27.) Returns the dispatcher."""
+    if not hasattr(dispatcher, "_compile_for_args"):  # (NUMBA_DISABLE_JIT)
+        return dispatcher
+    compile_here = dispatcher._compile_for_args
+
+    def compile_for_args(*args, **kws):
+        with _codegen(dim, sum_all):
+            return compile_here(*args, **kws)
+
+    dispatcher._compile_for_args = compile_for_args
+    return dispatcher
+
+
+def cache_loaded(dispatcher, key, name, tag, sum_all):
     """Make ``dispatcher`` (a traversal called from Python) run the machine
     code of numba's on-disk cache, also on a cold cache: argument types not
     in the cache are compiled in another process. Returns the dispatcher.
@@ -103,10 +123,11 @@ def cache_loaded(dispatcher, key, name, tag):
     process) numba compiles them here, as it would.
 
     ``key``: :func:`build`'s arguments; ``name``: the traversal's template;
-    ``tag``: the :class:`Loops` name."""
+    ``tag``: the :class:`Loops` name; ``sum_all``: :attr:`Loops.sum_all`
+    (the LLVM options it compiles with here, :func:`with_codegen`)."""
     if not hasattr(dispatcher, "_compile_for_args"):  # (NUMBA_DISABLE_JIT)
         return dispatcher
-    compile_here = dispatcher._compile_for_args
+    compile_here = with_codegen(dispatcher, key[2], sum_all)._compile_for_args
 
     def compile_for_args(*args, **kws):
         if not warm.IN_CHILD and not kws:
@@ -211,11 +232,12 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
         trav_globals[name] = compiled[name]
     key = (scheme_name, kernel_name, int(dim), bool(uniform_h), tuple(options))
     top = ("density_gather", "density_subset", "force_gather", "density_pairs", "force_pairs")
+    sum_all = consts["SUM_ALL"]
     return Loops(
-        tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag) for k in top),
-        compact=consts["COMPACT"], sum_all=consts["SUM_ALL"], pair_cache=consts["PAIR_CACHE"],
+        tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag, sum_all) for k in top),
+        compact=consts["COMPACT"], sum_all=sum_all, pair_cache=consts["PAIR_CACHE"],
         mask_layout=compiled["mask_layout"],
-        mask_pass=compiled["mask_pass"],
+        mask_pass=with_codegen(compiled["mask_pass"], int(dim), sum_all),
     )  # fmt: skip
 
 
@@ -526,11 +548,8 @@ class Traversal:
 
     def density(self, D, subset=None):
         """Run the scheme's density loop on its fields ``D`` (a tuple of
-        arrays); with ``subset`` (indices) for those particles only."""
-        with _codegen(self.loops.dim, self.loops.sum_all):
-            self._density(D, subset)
-
-    def _density(self, D, subset):
+        arrays); with ``subset`` (indices) for those particles only. (The
+        loops compile under their LLVM options: :func:`with_codegen`.)"""
         lp = self.loops
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         if subset is not None:
@@ -564,10 +583,6 @@ class Traversal:
         components of an ``acc`` stored component by component
         (:func:`toystar.particles.component_array`) directly, and into work arrays
         copied to ``acc`` otherwise."""
-        with _codegen(self.loops.dim, self.loops.sum_all):
-            self._force(F, acc)
-
-    def _force(self, F, acc):
         lp = self.loops
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         B = self.large_grid()
