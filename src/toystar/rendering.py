@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._numba import jit, pjit, prange
+from ._numba import fetch_add, inline, jit, pjit, prange
 
 #: intervals of the tabulated kernel shapes in u = q^2
 TABLE_SIZE = 4096
@@ -309,37 +309,59 @@ def _strip_lists(box, nstrip, rows):
 
 @pjit
 def _deposit(px, py, q2, inv_h, table, u_max, x0, y0, dx, dy, box, scale, start, items, rows, grid):
-    """Add every particle's scale x table(u) to the pixels of its box, strip by strip."""
+    """Add every particle's scale x table(u) to the pixels of its box, strip by
+    strip. The strips go one at a time to whichever thread is free (a shared
+    counter, as the pair-once loops' rows: toystar.sph.traversal), not in
+    one fixed block a thread: where the particles lie unevenly across the
+    strips a block would hold most of the work. Each strip writes its own
+    pixel rows, in particle order, so the image does not depend on which
+    thread draws it."""
     inv_du = (table.shape[0] - 3) / u_max
     ny = grid.shape[0]
     nstrip = start.shape[0] - 1
-    for s in prange(nstrip):
-        r0 = s * rows
-        r1 = min(r0 + rows, ny) - 1
-        for k in range(start[s], start[s + 1]):
-            i = items[k]
-            sc = scale[i]
-            lo = max(box[i, 2], r0)
-            hi = min(box[i, 3], r1)
-            if sc < 0.0:  # point deposit
-                for iy in range(lo, hi + 1):
-                    grid[iy, box[i, 0]] -= sc
-                continue
-            ih2 = inv_h[i] * inv_h[i]
-            r2 = (u_max - q2[i]) / ih2  # squared radius of the support in the image plane
+    taken = np.empty(1, dtype=np.int64)
+    taken[0] = 0  # (set by hand: see toystar.sph.traversal.density_pairs)
+    for _ in prange(nstrip):
+        while True:
+            s = fetch_add(taken, 0)
+            if s >= nstrip:
+                break
+            _deposit_strip(
+                s, px, py, q2, inv_h, table, u_max, inv_du, x0, y0, dx, dy, box, scale, start, items, rows, ny, grid
+            )
+
+
+@inline
+def _deposit_strip(
+    s, px, py, q2, inv_h, table, u_max, inv_du, x0, y0, dx, dy, box, scale, start, items, rows, ny, grid
+):
+    """Strip ``s`` of :func:`_deposit`: its ``rows`` pixel rows from row s rows on."""
+    r0 = s * rows
+    r1 = min(r0 + rows, ny) - 1
+    for k in range(start[s], start[s + 1]):
+        i = items[k]
+        sc = scale[i]
+        lo = max(box[i, 2], r0)
+        hi = min(box[i, 3], r1)
+        if sc < 0.0:  # point deposit
             for iy in range(lo, hi + 1):
-                ddy = y0 + (iy + 0.5) * dy - py[i]
-                rest = r2 - ddy * ddy
-                if rest < 0.0:
-                    continue
-                half = math.sqrt(rest)  # the row's chord of the support
-                ix0 = max(box[i, 0], int(math.ceil((px[i] - half - x0) / dx - 0.5)))
-                ix1 = min(box[i, 1], int(math.floor((px[i] + half - x0) / dx - 0.5)))
-                for ix in range(ix0, ix1 + 1):
-                    ddx = x0 + (ix + 0.5) * dx - px[i]
-                    u = (ddx * ddx + ddy * ddy) * ih2 + q2[i]
-                    if u < u_max:
-                        grid[iy, ix] += sc * _lookup(table, u, inv_du)
+                grid[iy, box[i, 0]] -= sc
+            continue
+        ih2 = inv_h[i] * inv_h[i]
+        r2 = (u_max - q2[i]) / ih2  # squared radius of the support in the image plane
+        for iy in range(lo, hi + 1):
+            ddy = y0 + (iy + 0.5) * dy - py[i]
+            rest = r2 - ddy * ddy
+            if rest < 0.0:
+                continue
+            half = math.sqrt(rest)  # the row's chord of the support
+            ix0 = max(box[i, 0], int(math.ceil((px[i] - half - x0) / dx - 0.5)))
+            ix1 = min(box[i, 1], int(math.floor((px[i] + half - x0) / dx - 0.5)))
+            for ix in range(ix0, ix1 + 1):
+                ddx = x0 + (ix + 0.5) * dx - px[i]
+                u = (ddx * ddx + ddy * ddy) * ih2 + q2[i]
+                if u < u_max:
+                    grid[iy, ix] += sc * _lookup(table, u, inv_du)
 
 
 def scatter(px, py, w, h, table, radius, power, extent, shape, q2=None, conserve=True, profile=False):
