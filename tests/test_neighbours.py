@@ -60,3 +60,18 @@ def test_parallel_sort_is_the_serial_sort_at_any_chunk_count(layout, dim, rng):
     for other in results[1:]:
         np.testing.assert_array_equal(other[0], perm)
         np.testing.assert_array_equal(other[1], start)
+
+
+def test_quantile_of_equals_numpys_linear_quantile_to_the_bit():
+    """The cell side's quantile of h (cells.quantile_of) against np.quantile,
+    including q = 0 and 1, one value, ties and values spanning decades."""
+    from toystar.neighbours.cells import quantile_of
+
+    rng = np.random.default_rng(7)
+    for trial in range(3000):
+        n = int(rng.integers(1, 2000))
+        x = rng.lognormal(0.0, rng.uniform(0.01, 2.0), n) * 10.0 ** int(rng.integers(-5, 5))
+        if trial % 5 == 0:
+            x = np.round(x, 1)
+        for q in (0.0, 0.25, 0.5, 0.995, 1.0, float(rng.uniform())):
+            assert quantile_of(x, q) == float(np.quantile(x, q)), (n, q)

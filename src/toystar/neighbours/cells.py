@@ -368,8 +368,33 @@ def cell_side(h, cutoff, reach, quantile=None, extent=None):
         hq = hmax
     else:
         sample = h[:: max(1, len(h) // _QUANTILE_SAMPLE)]
-        hq = float(np.quantile(sample, quantile))
+        hq = (
+            quantile_of(sample, quantile)
+            if math.isfinite(hmin) and math.isfinite(hmax)
+            else float(np.quantile(sample, quantile))
+        )
     return cutoff * hq / reach * (1.0 + _MARGIN)
+
+
+def quantile_of(sample, q):
+    """``np.quantile(sample, q)`` (its default method, "linear") of a 1D
+    array of finite values, 0 <= ``q`` <= 1, with numpy's arithmetic: the
+    order statistics at floor((n - 1) q) and the next, found by a
+    partition, and numpy's lerp between them (from the upper one where the
+    weight is 1/2 or more). numpy's general path took about 0.1 ms a call,
+    a tenth of a small adaptive-h run's time (`toystar validate --quick`);
+    this one a few us (RESULTS.md, session 27)."""
+    n = len(sample)
+    v = (n - 1) * q
+    lo = math.floor(v)
+    if lo >= n - 1:
+        return float(np.max(sample))
+    part = np.partition(sample, (lo, lo + 1))
+    a = float(part[lo])
+    b = float(part[lo + 1])
+    t = v - lo
+    d = b - a
+    return b - d * (1.0 - t) if t >= 0.5 else a + d * t
 
 
 def large_cut(cs, reach, cutoff):
