@@ -11,11 +11,14 @@ from ._numba import pjit, prange
 def _gather_first(perm, dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o, move_mass, move_h):
     """new[i] = old[perm[i]] for positions, bodies and (``move_mass``,
     ``move_h``) masses and h in one parallel pass (:meth:`Particles.reorder`);
-    the position components beyond ``dim`` (zero) are set to zero, not read."""
+    the position components beyond ``dim`` are neither read nor written:
+    they are zero in every vector the reorder hands memory between
+    (:meth:`Particles.reorder`)."""
     for i in prange(perm.shape[0]):
         j = perm[i]
         for k in range(3):
-            pos_o[i, k] = pos[j, k] if k < dim else 0.0
+            if k < dim:  # (unrolled, as range(dim) would not be)
+                pos_o[i, k] = pos[j, k]
         if move_mass:
             mass_o[i] = mass[j]
         if move_h:
@@ -26,19 +29,23 @@ def _gather_first(perm, dim, pos, mass, h, body, pos_o, mass_o, h_o, body_o, mov
 @pjit
 def _gather_second(perm, dim, vel, ids, vel_o, ids_o):
     """new[i] = old[perm[i]] for velocities and ids in one parallel pass;
-    the velocity components beyond ``dim`` (zero) are set to zero, not read."""
+    the velocity components beyond ``dim`` (zero) are left alone, as in
+    :func:`_gather_first`."""
     for i in prange(perm.shape[0]):
         j = perm[i]
         for k in range(3):
-            vel_o[i, k] = vel[j, k] if k < dim else 0.0
+            if k < dim:
+                vel_o[i, k] = vel[j, k]
         ids_o[i] = ids[j]
 
 
 def _recast(buf, like):
     """An array shaped, typed and ordered as ``like`` on the memory of the
-    contiguous array ``buf``; a new array where the sizes differ."""
+    contiguous array ``buf``; a new array where the sizes differ (zeros for
+    a vector: its components beyond the run's dimension must be zero, and
+    the reorder does not write them)."""
     if buf is None or buf.nbytes != like.nbytes or not (buf.flags.c_contiguous or buf.flags.f_contiguous):
-        return np.empty_like(like)
+        return np.zeros_like(like) if like.ndim == 2 else np.empty_like(like)
     flat = buf.ravel(order="K").view(np.uint8).view(like.dtype)
     if like.ndim == 2 and not like.flags.c_contiguous:
         return flat.reshape(like.shape[::-1]).T

@@ -581,8 +581,9 @@ class Traversal:
         """Run the scheme's force loop on its fields ``F``; ``acc`` (N, 3) gets
         the pair accelerations. The pair-once loop accumulates into the
         components of an ``acc`` stored component by component
-        (:func:`toystar.particles.component_array`) directly, and into work arrays
-        copied to ``acc`` otherwise."""
+        (:func:`toystar.particles.component_array`) directly (leaving its
+        components beyond the run's dimension as they are: zero, as in every
+        vector of a run), and into work arrays copied to ``acc`` otherwise."""
         lp = self.loops
         args = (self.x, self.y, self.z, self.m, self.h, self.inv_h, self.cutoff, self.start, self.lo, self.nc, self.cs)
         B = self.large_grid()

@@ -929,8 +929,10 @@ def _force_row(x, y, z, m, h, inv_h, cutoff, start, nc, hcut, a, b, F, ax, ay, a
                     g, s = S.force_both(s, ci, i, j, mi, m[j], dx, dy, dz, r, inv_r, fi, fj, F)
                     sx, sy, sz = _force_apply(g, mi, m[j], dx, dy, dz, sx, sy, sz, j, ax, ay, az)
             ax[i] += sx
-            ay[i] += sy
-            az[i] += sz
+            if DIM >= 2:
+                ay[i] += sy
+            if DIM == 3:
+                az[i] += sz
             S.force_add(i, s, F)
 
 
@@ -945,7 +947,10 @@ def force_pairs(
     small partners, then those. ``ax, ay, az`` (N,) receive
     the pair accelerations' components (three contiguous arrays, so that
     LLVM vectorises the stores); with ``copy`` they are work space copied
-    into ``acc`` (N, 3) at the end, else they are the columns of ``acc``.
+    into ``acc`` (N, 3) at the end, else they are the columns of ``acc``,
+    whose components beyond ``DIM`` are neither read nor written (zero in a
+    run's vectors, :class:`toystar.particles.Particles`: 8 MB of writes a
+    component fewer at N = 1e6).
     ``plist``, ``pcount``, ``ok``: the density loop's masks
     (:func:`mask_layout`; empty: none) and, with a per-particle h, the
     cells that take them (:func:`_force_row`); ``poff``, ``pc``, ``fresh``:
@@ -954,8 +959,10 @@ def force_pairs(
     n = x.shape[0]
     for i in prange(n):
         ax[i] = 0.0
-        ay[i] = 0.0
-        az[i] = 0.0
+        if DIM >= 2 or copy:
+            ay[i] = 0.0
+        if DIM == 3 or copy:
+            az[i] = 0.0
         S.force_clear(i, F)
     outer = 0 if DIM == 3 else 1
     taken = np.empty(2, dtype=np.int64)  # (each phase's next row)
