@@ -74,29 +74,52 @@ def _bin(pos, dim, lo, nc, cs, cid, counts):
     n = pos.shape[0]
     nchunk = counts.shape[0]
     size = (n + nchunk - 1) // nchunk
+    n1 = np.int32(nc[1])  # (int32 arithmetic: every index is below 2^31, _sort)
+    n2 = np.int32(nc[2])
     for t in prange(nchunk):
         for i in range(t * size, min(n, (t + 1) * size)):
             # (axes holding an inactive component have one cell: not read)
-            ca = cell_coord(pos[i, k0], lo[0], inv_cs, nc[0]) if dim == 3 else 0
-            cb = cell_coord(pos[i, k1], lo[1], inv_cs, nc[1]) if dim >= 2 else 0
-            cc = cell_coord(pos[i, k2], lo[2], inv_cs2, nc[2])
-            c = (ca * nc[1] + cb) * nc[2] + cc
+            ca = _coord32(pos[i, k0], lo[0], inv_cs, nc[0]) if dim == 3 else np.int32(0)
+            cb = _coord32(pos[i, k1], lo[1], inv_cs, nc[1]) if dim >= 2 else np.int32(0)
+            cc = _coord32(pos[i, k2], lo[2], inv_cs2, nc[2])
+            c = (ca * n1 + cb) * n2 + cc
             cid[i] = c
             counts[t, c] += 1
+
+
+@inline
+def _coord32(x, lo, inv_cs, nc):
+    """:func:`cell_coord` as an int32 (the same cell: every cell index is
+    below 2^31, :func:`_sort`, and a position beyond the bounds converts to
+    a negative int32 or one past the axis's cells, clipped alike). The
+    conversion of a float64 to an int32 has a vector instruction on AVX2
+    and the int64 one does not: the binning pass 1.65 -> 1.42 ms at
+    N = 1e6 in 2D, 2 threads (benchmarks/RESULTS.md, session 28)."""
+    c = np.int32((x - lo) * inv_cs)
+    if c < np.int32(0):
+        return np.int32(0)
+    top = np.int32(nc - 1)
+    if c > top:
+        return top
+    return c
 
 
 @pjit
 def _place(cid, counts, perm):
     """perm[counts[t, c]++] = i for the particles i of each chunk t in order;
-    ``counts`` holds each (chunk, cell)'s first slot (:func:`sort_by_cell`)."""
+    ``counts`` holds each (chunk, cell)'s first slot (:func:`sort_by_cell`).
+    (Indices unsigned, so no test for a negative one: 1.54 -> 1.42 ms at
+    N = 1e6 in 2D, 2 threads.)"""
     n = cid.shape[0]
     nchunk = counts.shape[0]
     size = (n + nchunk - 1) // nchunk
     for t in prange(nchunk):
+        slots = counts[t]
         for i in range(t * size, min(n, (t + 1) * size)):
-            c = cid[i]
-            perm[counts[t, c]] = i
-            counts[t, c] += 1
+            c = np.uint64(cid[i])  # (unsigned: no test for a negative index, here and below)
+            k = slots[c]
+            perm[np.uint64(k)] = i
+            slots[c] = k + 1
 
 
 def grid(pos, dim, cell_size, max_cells, bounds=None):
