@@ -89,12 +89,16 @@ def _bin(pos, dim, lo, nc, cs, cid, counts):
 
 @inline
 def _coord32(x, lo, inv_cs, nc):
-    """:func:`cell_coord` as an int32 (the same cell: every cell index is
-    below 2^31, :func:`_sort`, and a position beyond the bounds converts to
-    a negative int32 or one past the axis's cells, clipped alike). The
-    conversion of a float64 to an int32 has a vector instruction on AVX2
-    and the int64 one does not: the binning pass 1.65 -> 1.42 ms at
-    N = 1e6 in 2D, 2 threads (benchmarks/RESULTS.md, session 28)."""
+    """:func:`cell_coord` as an int32, for the sort's positions only. They
+    lie within the grid's bounds (the bounds are theirs), so (x - lo) / cs
+    is at most the axis's cells, below 2^31 (:func:`_sort`), and the cell is
+    :func:`cell_coord`'s; a non-finite value converts to the smallest
+    integer in either width and clips to 0. (A stencil's edges x +- r can
+    lie far past the grid, where an int32 would wrap: :func:`cell_coord`
+    keeps int64.) The conversion of a float64 to an int32 has a vector
+    instruction on AVX2 and the int64 one does not: the binning pass
+    1.65 -> 1.42 ms at N = 1e6 in 2D, 2 threads (benchmarks/RESULTS.md,
+    session 28)."""
     c = np.int32((x - lo) * inv_cs)
     if c < np.int32(0):
         return np.int32(0)
