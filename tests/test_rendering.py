@@ -185,7 +185,7 @@ def test_cli_render_writes_png_and_grid(tmp_path, rng):
     area = (data["extent"][1] - data["extent"][0]) * (data["extent"][3] - data["extent"][2]) / data["grid"].size
     assert data["grid"].sum() * area == pytest.approx(s.mass.sum(), rel=2e-6)
     for args, words in (
-        ([], "projection or a slice"),
+        (["--project", "--slice", "z=0"], "not both"),
         (["--slice", "q=1"], "AXIS one of x, y, z"),
         (["--slice", "z=abc"], "not a number"),
         (["--project", "--field", "temperature"], "allowed: rho"),
@@ -195,3 +195,7 @@ def test_cli_render_writes_png_and_grid(tmp_path, rng):
         res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "x.png"), *args])
         assert res.exit_code == 2 and words in res.output, (args, res.output)
     assert not (tmp_path / "x.png").exists()
+    # neither --project nor --slice: the column along z, as toystar animate draws a 3D run
+    res = CliRunner().invoke(main, ["render", str(path), "-o", str(tmp_path / "z.png"), "--save-grid", str(grid)])
+    assert res.exit_code == 0, res.output
+    np.testing.assert_array_equal(np.load(grid)["grid"], data["grid"])

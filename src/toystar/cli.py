@@ -48,7 +48,7 @@ def main():
 
 @main.command()
 @click.argument("run_file", required=False, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option("--out", "-o", "out", type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 @click.option(
     "--restart", "restart", type=click.Path(file_okay=False, path_type=Path), help="Continue the run in this folder."
 )
@@ -86,7 +86,9 @@ def run(run_file, out, restart, overwrite, no_figures, quiet):
 
 @main.command()
 @click.argument("name", type=click.Choice(["seed", "seed-plus"]))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option(
+    "--out", "-o", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder."
+)
 @click.option("--overwrite", is_flag=True, help="Replace earlier outputs of the study.")
 @click.option("--no-figures", is_flag=True, help="Skip figures and animations.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
@@ -136,7 +138,7 @@ def info(snapshot):
 
 @main.command()
 @click.argument("snapshot", type=click.Path(path_type=Path))
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
+@click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
 @_guarded
 def plot(snapshot, out):
     """Plot the particles of one snapshot to a PNG."""
@@ -152,10 +154,10 @@ def plot(snapshot, out):
 @main.command()
 @click.argument("snapshot", type=click.Path(path_type=Path))
 @click.option("--field", default="rho", show_default=True, help="rho, pressure, u, speed, vx, vy, vz, h or body.")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
+@click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
 @click.option(
     "--project", "project", is_flag=False, flag_value="z", default=None, metavar="[x|y|z]",
-    help="3D: column (projected) render along this axis (default z).",
+    help="3D: column (projected) render along this axis (the default for 3D, along z).",
 )  # fmt: skip
 @click.option("--slice", "plane", default=None, metavar="AXIS=VALUE", help="3D: slice through a plane, e.g. z=0.0.")
 @click.option("--resolution", type=int, default=512, show_default=True, help="Pixels along the longer side.")
@@ -169,7 +171,7 @@ def plot(snapshot, out):
 @_guarded
 def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, vmax, cmap, normalise, save_grid):
     """Render a snapshot's field with the run's kernel: a 2D map, a 3D column
-    density (--project) or slice (--slice), a 1D profile."""
+    density (--project, the default: along z) or slice (--slice), a 1D profile."""
     import matplotlib.pyplot as plt
 
     from .io.snapshot import read_snapshot
@@ -194,7 +196,7 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
 @main.command()
 @click.argument("snapshot", type=click.Path(path_type=Path))
 @click.option("--to", "to", required=True, type=click.Choice(["csv", "splash"]), help="Format.")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write.")
+@click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write.")
 @_guarded
 def export(snapshot, to, out):
     """Write a snapshot as CSV or in SPLASH's ascii format (splash -f ascii FILE)."""
@@ -228,7 +230,9 @@ def show_config(run_file):
 
 
 @main.command()
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write (default: print).")
+@click.option(
+    "--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write (default: print)."
+)
 def reference(out):
     """The run-file reference (every key, default and allowed values) as Markdown."""
     from .io.output import atomic_write_text
@@ -245,7 +249,7 @@ def reference(out):
 @main.command()
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option(
-    "--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
+    "--out", "-o", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
     help=".mp4 or .gif (a .png: one frame, see --frame)",
 )  # fmt: skip
 @click.option(
@@ -298,7 +302,9 @@ def report(folder):
 
 @main.command()
 @click.argument("sweep_file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
+@click.option(
+    "--out", "-o", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder."
+)
 @click.option("--workers", type=int, default=None, help="Worker processes of a local cluster (default: the cores).")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Run on this dask scheduler instead.")
 @click.option("--overwrite", is_flag=True, help="Start afresh (default: skip finished runs, continue the others).")
@@ -326,7 +332,7 @@ def sweep(sweep_file, out, workers, scheduler, overwrite, quiet):
 @click.option("--quick", is_flag=True, help="Fewer and smaller runs (a few minutes).")
 @click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
 @click.option(
-    "--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+    "--out", "-o", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
     help="Folder for validation.json, validation.md (the table) and one figure per group.",
 )  # fmt: skip
 @click.option("--group", "groups", multiple=True, help="Run only this group (repeatable): equilibria, modes, ...")

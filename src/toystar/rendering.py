@@ -472,7 +472,7 @@ def render(
         bounding box grown by the largest support.
     project : 3D: the line-of-sight axis "x", "y" or "z" of a column render.
     slice : 3D: ``"z=0.0"`` (or ("z", 0.0)), the plane of a slice render.
-        A 3D render needs one of the two.
+        A 3D render takes one of the two; with neither, a column along z.
     normalise, conserve : see the module docstring (None: the defaults).
 
     Returns a :class:`Render`.
@@ -488,8 +488,10 @@ def render(
     values = np.asarray(fdef.get(snap), dtype=np.float64)
     m, rho, h = snap.mass, snap.rho, snap.h
     normalise = (field != "rho") if normalise is None else bool(normalise)
-    if dim == 3 and (project is None) == (slice is None):
-        raise ValueError("a 3D snapshot renders as a projection or a slice: give exactly one of project, slice")
+    if dim == 3 and project is not None and slice is not None:
+        raise ValueError("a 3D snapshot renders as a projection or a slice: give one of project, slice, not both")
+    if dim == 3 and slice is None:
+        project = "z" if project is None else project  # (as toystar animate: a column along z)
     if dim < 3 and (project is not None or slice is not None):
         raise ValueError(f"project and slice apply to 3D snapshots; this one is {dim}D")
     if dim == 3 and project is not None:
