@@ -64,6 +64,14 @@ def test_refuses_to_clobber_another_run(small_run):
     toystar("run", run_file, "--out", out, "--overwrite", "--quiet", "--no-figures")
 
 
+def test_restart_of_a_complete_run_says_so_and_changes_no_snapshot(small_run):
+    _, out = small_run
+    before = {p: p.stat().st_mtime_ns for p in snapshot_paths(out)}
+    r = toystar("run", "--restart", out, "--quiet", "--no-figures")
+    assert "the run was complete already (step 20, t = 0.8); no steps taken" in r.stdout, r.stdout
+    assert {p: p.stat().st_mtime_ns for p in snapshot_paths(out)} == before
+
+
 def test_unwritable_folder_gives_a_clear_message(tmp_path, small_run):
     run_file, _ = small_run
     blocker = tmp_path / "file"

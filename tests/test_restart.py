@@ -117,6 +117,7 @@ def test_signal_then_restart_matches_an_uninterrupted_run(tmp_path, long_run_fil
         text=True,
     )
     assert r.returncode == 0, r.stderr
+    assert f"{400 - last.step} steps in " in r.stdout and "now at step 400, t = " in r.stdout, r.stdout
     whole = tmp_path / "whole"
     proc = _start(long_run_file, whole)
     proc.communicate(timeout=300)

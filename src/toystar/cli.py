@@ -81,7 +81,12 @@ def run(run_file, out, restart, overwrite, no_figures, quiet):
 
         run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
         run_report(folder)
-    click.echo(f"toystar: {sim.p.n} particles, {sim.step_number} steps in {result['wall_seconds']:.2f} s -> {folder}")
+    took = f"{result['steps']} steps in {result['wall_seconds']:.2f} s"
+    if restart is not None:  # (the steps of this call; the run's own count and time after them)
+        took = f"{took}, now at step {sim.step_number}, t = {sim.time:.6g}"
+        if result["steps"] == 0:
+            took = f"the run was complete already (step {sim.step_number}, t = {sim.time:.6g}); no steps taken"
+    click.echo(f"toystar: {sim.p.n} particles, {took} -> {folder}")
 
 
 @main.command()
