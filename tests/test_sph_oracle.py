@@ -266,3 +266,26 @@ def test_fetch_add_hands_every_row_to_exactly_one_taker(threads):
             assert end == 2 * count
     finally:
         numba.set_num_threads(before)
+
+
+def test_variants_share_the_loops_that_read_no_scheme_and_no_kernel():
+    # the partner masks (toystar.sph.build._mask_loops) are compiled once for
+    # each dimension and kind of h, and a scheme's particle loops once for
+    # the constants they read (toystar.sph.build._particle_loop): a second
+    # kernel or option compiles neither again. (That sharing is sound is the
+    # oracle and restart tests' part: every variant computes with these.)
+    from toystar.sph.build import build
+
+    cubic = build("standard", "cubic", 2, False)
+    others = [build("standard", "quintic", 2, False), build("standard", "cubic", 2, False, (("BALSARA", True),))]
+    for other in others:
+        assert other.name != cubic.name
+        assert other.mask_pass is cubic.mask_pass and other.mask_layout is cubic.mask_layout
+        for loop in ("newton_h", "newton_h_subset", "grad_h_omega", "cullen_dehnen", "morris_monaghan"):
+            assert getattr(other.scheme, loop) is getattr(cubic.scheme, loop), loop
+        assert other.force_pairs is not cubic.force_pairs  # (the pair terms are the variant's own)
+    # the masks differ with the kind of h and the dimension; the h iteration with the dimension
+    one_h, in_3d = build("standard", "cubic", 2, True), build("standard", "cubic", 3, False)
+    assert one_h.mask_pass is not cubic.mask_pass and in_3d.mask_pass is not cubic.mask_pass
+    assert one_h.scheme.newton_h is cubic.scheme.newton_h and in_3d.scheme.newton_h is not cubic.scheme.newton_h
+    assert build("standard", "cubic", 1, False).scheme.morris_monaghan is cubic.scheme.morris_monaghan

@@ -221,24 +221,83 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
     for name, fn in list(vars(scheme_module).items()):
         flavour = getattr(fn, "_toystar_flavour", None)
         if flavour is not None and isinstance(fn, types.FunctionType):
-            compiled = _compile(fn, flavour, scheme_globals, tag)
+            if flavour == "parallel":  # a particle loop: one copy for what it reads of consts
+                fixed = tuple((c, consts[c]) for c in sorted(_reads(scheme_module, fn)[0] & set(consts)))
+                compiled = _particle_loop(scheme_name, name, fixed, digest)
+            else:
+                compiled = _compile(fn, flavour, scheme_globals, tag)
             scheme_globals[name] = compiled
             setattr(ns, name, compiled)
     # the traversals, with S the compiled scheme
     trav_globals = dict(vars(traversal), S=ns, **consts)
     compiled = {}
     for name, flavour in traversal.TEMPLATES.items():
+        if name in ("mask_layout", "_mask_row", "mask_pass"):
+            continue  # (shared by every scheme and kernel: _mask_loops)
         compiled[name] = _compile(getattr(traversal, name), flavour, trav_globals, tag)
         trav_globals[name] = compiled[name]
+    mask_layout, mask_pass = _mask_loops(int(dim), bool(uniform_h), digest)
     key = (scheme_name, kernel_name, int(dim), bool(uniform_h), tuple(options))
     top = ("density_gather", "density_subset", "force_gather", "density_pairs", "force_pairs")
     sum_all = consts["SUM_ALL"]
     return Loops(
         tag, ns, int(dim), bool(uniform_h), *(cache_loaded(compiled[k], key, k, tag, sum_all) for k in top),
         compact=consts["COMPACT"], sum_all=sum_all, pair_cache=consts["PAIR_CACHE"],
-        mask_layout=compiled["mask_layout"],
-        mask_pass=with_codegen(compiled["mask_pass"], int(dim), sum_all),
+        mask_layout=mask_layout, mask_pass=mask_pass,
     )  # fmt: skip
+
+
+def _reads(module, fn):
+    """The global names ``fn`` (a function of ``module``) reads, directly or
+    through the marked functions of ``module`` it calls (:func:`interaction`,
+    :func:`particle_loop`), and those functions' names: (names, callees)."""
+    names, callees, todo = set(), [], [fn.__code__]
+    while todo:
+        code = todo.pop()
+        todo.extend(c for c in code.co_consts if isinstance(c, types.CodeType))
+        for name in code.co_names:
+            names.add(name)
+            other = getattr(module, name, None)
+            if getattr(other, "_toystar_flavour", None) is not None and name not in callees:
+                callees.append(name)
+                todo.append(other.__code__)
+    return names, callees
+
+
+@functools.cache
+def _particle_loop(scheme_name, name, fixed, digest):
+    """The particle loop ``name`` of a scheme compiled with the compile-time
+    constants it reads, ``fixed`` ((NAME, value) pairs, e.g. ``DIM``; found
+    by :func:`_reads`), and no others: one copy for every kernel, kind of h
+    and option that leaves those the same (the standard scheme's h
+    iteration, switches and Omega read ``DIM`` only; compiled for each
+    variant, they were about 7 s of compiling a variant on a cold cache:
+    benchmarks/RESULTS.md, session 29). ``digest``: :func:`_source_hash`."""
+    from .schemes import SCHEMES
+
+    module = SCHEMES[scheme_name]
+    fn = getattr(module, name)
+    globs = dict(vars(module), **dict(fixed))
+    tag = "_".join([scheme_name, *(f"{c.lower()}{int(v)}" for c, v in fixed), digest])
+    for callee in reversed(_reads(module, fn)[1]):  # (its marked callees first, as copies of their own)
+        globs[callee] = _compile(getattr(module, callee), getattr(module, callee)._toystar_flavour, globs, tag)
+    return _compile(fn, fn._toystar_flavour, globs, tag)
+
+
+@functools.cache
+def _mask_loops(dim, uniform_h, digest):
+    """:func:`toystar.sph.traversal.mask_layout` and
+    :func:`toystar.sph.traversal.mask_pass` for ``dim`` and the kind of h
+    (``uniform_h``), compiled once for every scheme, kernel and option
+    (:data:`toystar.sph.traversal.MASK_TEMPLATES`): they run only where the
+    rows find partners (not ``SUM_ALL``), so ``PAIR_CACHE`` is that of such
+    loops, DIM <= 2. ``digest``: :func:`_source_hash`, in the cache names."""
+    consts = {"DIM": dim, "UNIFORM_H": uniform_h, "PAIR_CACHE": dim <= 2}
+    globs = dict(vars(traversal), **consts)
+    tag = f"masks_{dim}d_{'uh' if uniform_h else 'vh'}_{digest}"
+    for name in traversal.MASK_TEMPLATES:
+        globs[name] = _compile(getattr(traversal, name), traversal.TEMPLATES[name], globs, tag)
+    return globs["mask_layout"], with_codegen(globs["mask_pass"], dim, False)
 
 
 #: LLVM's loop-vectoriser interleave count for the traversals of each

@@ -1009,6 +1009,15 @@ def force_pairs(
         S.force_finish(i, F)
 
 
+#: the templates that find the kept partners' masks: they read the positions,
+#: h and the cells, no scheme (S) and no kernel (K), so toystar.sph.build
+#: compiles them once for each dimension and kind of h (with the helpers
+#: they call, whose copies the other templates have too), not for every
+#: scheme, kernel and option: about 8 s of compiling a variant on a cold
+#: cache (benchmarks/RESULTS.md, session 29)
+MASK_TEMPLATES = ("_row_span", "_cell_spans", "_words", "_mask_words", "mask_layout", "_dist2", "_mask_word",
+                  "_mask_row", "mask_pass")  # fmt: skip
+
 #: template name -> how build compiles its copies
 TEMPLATES = {
     "_reach": "inline",
