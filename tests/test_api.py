@@ -71,6 +71,16 @@ def test_in_memory_run_equals_the_run_on_disk(star):
         assert np.array_equal(mem.diagnostics[col], run.diagnostics[col])
 
 
+def test_restart_goes_on_past_the_end_as_one_longer_run(star, tmp_path):
+    folder, cfg, run = star
+    shutil.copytree(folder / "runs" / "star", tmp_path / "star")
+    more = toystar.restart(tmp_path / "star", steps=30)
+    assert more.completed and more.final.step == 30 and more.config.steps == 30
+    whole = toystar.run(cfg.model_copy(update={"steps": 30}))
+    assert np.array_equal(more.final.pos, whole.snapshots[-1].pos) and np.array_equal(more.final.rho, whole.final.rho)
+    assert list(more.diagnostics.step) == [0, 5, 10, 15, 20, 25, 30]
+
+
 def test_load_run_gives_columns_and_lazy_snapshots(star):
     folder, cfg, run = star
     lr = toystar.load_run(folder / "runs/star")

@@ -1,15 +1,17 @@
 """Crash safety and restart: stopped runs continue bit-identically; killed runs leave complete files."""
 
+import re
 import signal
 import subprocess
 import sys
 import time
+import tomllib
 
 import numpy as np
 import pytest
 
 from conftest import make_config
-from toystar.config import parse_config
+from toystar.config import ConfigError, parse_config
 from toystar.io.output import DIAGNOSTIC_COLUMNS, RunWriter, read_diagnostics, snapshot_paths
 from toystar.io.snapshot import read_snapshot
 from toystar.runner import restart_run, start_run
@@ -185,3 +187,60 @@ def test_courant_run_stopped_and_restarted_is_bit_identical(tmp_path):
     assert times == [0.0, 0.2, 0.4, 0.5]
     steps = [r["dt"] for r in read_diagnostics(tmp_path / "parts")]
     assert all(dt > 0 for dt in steps[1:])
+
+
+@pytest.mark.parametrize("timed", [False, True], ids=["steps", "t_end"])
+def test_a_finished_run_extended_equals_one_run_to_the_later_end(tmp_path, timed):
+    # restart_run(end=...): the run goes on from its last snapshot to the new
+    # end, with the same steps as a run to that end from the start (the old
+    # end, a multiple of output_interval, is a step of that run too)
+    physics = {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0}
+    body = {"body": [{"n_particles": 150, "velocity": [0.5, 0.0]}]}
+    if timed:
+        ends, key = (0.4, 0.6), "t_end"
+        base = {"dim": 2, "dt": "courant", "output_interval": 0.2, "smoothing_length": 0.15, **physics, **body}
+    else:
+        ends, key = (10, 25), "steps"
+        base = {"dim": 2, "dt": 0.02, "output_every": 5, **physics, **body}
+    start_run(parse_config({**base, key: ends[1]}), tmp_path / "whole", progress=False)
+    start_run(parse_config({**base, key: ends[0]}), tmp_path / "parts", progress=False)
+    sim, result = restart_run(tmp_path / "parts", progress=False, end={key: ends[1]})
+    assert result["completed"] and result["steps"] > 0
+    assert_same(
+        read_snapshot(snapshot_paths(tmp_path / "whole")[-1]), read_snapshot(snapshot_paths(tmp_path / "parts")[-1])
+    )
+    assert [p.name for p in snapshot_paths(tmp_path / "parts")] == [p.name for p in snapshot_paths(tmp_path / "whole")]
+    assert getattr(parse_config(tomllib.loads((tmp_path / "parts" / "run.toml").read_text())), key) == ends[1]
+    sim, result = restart_run(tmp_path / "parts", progress=False)  # (finished: no steps)
+    assert result["completed"] and result["steps"] == 0
+    # run.toml edited by hand to a later end (differs from the snapshot's in the end alone): goes on to it
+    run_file = tmp_path / "parts" / "run.toml"
+    later = {"t_end": 0.8, "steps": 30}[key]
+    run_file.write_text(run_file.read_text().replace(f"{key} = {ends[1]}\n", f"{key} = {later}\n"))
+    sim, result = restart_run(tmp_path / "parts", progress=False)
+    last = read_snapshot(snapshot_paths(tmp_path / "parts")[-1])
+    assert result["steps"] > 0 and (last.time == later if timed else last.step == later)
+
+
+def test_restart_names_what_changed_and_refuses_an_end_already_past(tmp_path):
+    cfg = make_config(steps=10, output_every=5, body=[{"n_particles": 80}])
+    start_run(cfg, tmp_path / "run", progress=False)
+    run_file = tmp_path / "run" / "run.toml"
+    before = {p: p.read_bytes() for p in snapshot_paths(tmp_path / "run")}
+    text = run_file.read_text()
+    for end, words in (
+        ({"steps": 6}, "steps = 6: the run is at step 10 already; give more steps"),
+        ({"t_end": 2.0}, "this run has a fixed dt; its end is steps"),
+        ({"steps": 0}, "steps"),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(words)):
+            restart_run(tmp_path / "run", progress=False, end=end)
+    run_file.write_text(text.replace("damping = 1.0", "damping = 0.5"))
+    with pytest.raises(ConfigError, match="in damping; restore it"):
+        restart_run(tmp_path / "run", progress=False)
+    assert {p: p.read_bytes() for p in snapshot_paths(tmp_path / "run")} == before
+    r = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "run", "--restart", str(tmp_path / "run"), "--t-end", "3", "-q"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert r.returncode == 2 and "in damping" in r.stderr and "Traceback" not in r.stderr

@@ -18,6 +18,7 @@ _API = {
     "load_config": ("config", "load_config"),
     "parse_config": ("config", "parse_config"),
     "run": ("api", "run"),
+    "restart": ("api", "restart"),
     "load": ("api", "load"),
     "load_run": ("api", "load_run"),
     "Snapshot": ("api", "Snapshot"),

@@ -248,3 +248,21 @@ def run(config, out=None, overwrite=False, progress=False, figures=False) -> Run
     r = load_run(out)
     r.completed, r.wall_seconds = result["completed"], result["wall_seconds"]
     return r
+
+
+def restart(folder, steps=None, t_end=None, progress=False, figures=False) -> Run:
+    """Continue the run in ``folder`` from its last complete snapshot, as
+    ``toystar run --restart`` does; ``steps`` (a fixed dt) or ``t_end``
+    (dt = "courant") moves its end, so a finished run goes on to it
+    (:func:`toystar.runner.restart_run`). Returns the :class:`Run`."""
+    from .runner import restart_run
+
+    end = {k: v for k, v in (("steps", steps), ("t_end", t_end)) if v is not None}
+    sim, result = restart_run(folder, progress=progress, end=end)
+    if figures:
+        from .plotting.figures import run_figures
+
+        run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
+    r = load_run(folder)
+    r.completed, r.wall_seconds = result["completed"], result["wall_seconds"]
+    return r

@@ -53,17 +53,27 @@ def main():
     "--restart", "restart", type=click.Path(file_okay=False, path_type=Path), help="Continue the run in this folder."
 )
 @click.option("--overwrite", is_flag=True, help="Replace another run's outputs in --out.")
+@click.option("--steps", "steps", type=int, default=None, help="With --restart: run to this step instead (a fixed dt).")
+@click.option(
+    "--t-end", "t_end", type=float, default=None, help='With --restart: run to this time instead (dt = "courant").'
+)
 @click.option("--no-figures", is_flag=True, help="Skip the figures and animation.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @_guarded
-def run(run_file, out, restart, overwrite, no_figures, quiet):
-    """Run RUN_FILE (TOML) into --out, or continue a run with --restart DIR."""
+def run(run_file, out, restart, overwrite, steps, t_end, no_figures, quiet):
+    """Run RUN_FILE (TOML) into --out, or continue a run with --restart DIR
+    (to a later end, a finished run too, with --steps or --t-end)."""
     from .runner import report_stop, restart_run, start_run
 
+    end = {k: v for k, v in (("steps", steps), ("t_end", t_end)) if v is not None}
+    if end and restart is None:
+        _fail(
+            "--steps and --t-end move the end of a run continued with --restart DIR; a new run takes them from RUN_FILE"
+        )
     if restart is not None:
         if run_file is not None or out is not None:
             _fail("--restart DIR takes no RUN_FILE and no --out (the run file is kept in DIR)")
-        sim, result = restart_run(restart, progress=not quiet)
+        sim, result = restart_run(restart, progress=not quiet, end=end)
         folder = restart
     else:
         if run_file is None or out is None:

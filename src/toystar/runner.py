@@ -11,7 +11,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from .config import ConfigError, loads_config
+from .config import ConfigError, loads_config, parse_config, set_key
 from .io.output import RunWriter, read_diagnostics, snapshot_paths
 from .io.snapshot import SnapshotError, particles_from_snapshot, read_snapshot
 from .simulation import Simulation
@@ -251,8 +251,23 @@ def last_snapshot(folder):
     raise SnapshotError(f"{folder}: no complete snapshot to restart from{detail}")
 
 
-def restart_run(folder, progress=True):
-    """Continue the run stored in ``folder`` from its last complete snapshot."""
+#: the keys in which a restart's run.toml may differ from the configuration
+#: stored in its snapshot, and which :func:`restart_run` may change: where
+#: the run ends (``steps`` with a fixed dt, ``t_end`` with dt = "courant")
+END_KEYS = ("steps", "t_end")
+
+
+def restart_run(folder, progress=True, end=None):
+    """Continue the run stored in ``folder`` from its last complete snapshot.
+
+    ``end``: a new end for the run, ``{"steps": N}`` (fixed dt) or
+    ``{"t_end": T}`` (dt = "courant"), past the snapshot's step or time: a
+    finished run goes on to it (run.toml is rewritten with it). run.toml may
+    also differ from the configuration stored in the snapshot in those keys
+    (:data:`END_KEYS`) alone, edited by hand; any other change is refused.
+    The run then takes the same steps as one run to the new end from the
+    start, provided the old end lies on a step of that run (a multiple of
+    ``output_interval`` with dt = "courant"; any step with a fixed dt)."""
     folder = Path(folder)
     run_file = folder / "run.toml"
     if not run_file.exists():
@@ -261,8 +276,26 @@ def restart_run(folder, progress=True):
     cfg = loads_config(run_file.read_text(), str(run_file), read_files=False)
     snap = last_snapshot(folder)
     stored = loads_config(snap.config_toml, f"{snap.path} /Toystar RunConfig", read_files=False)
-    if stored.model_dump() != cfg.model_dump():
-        raise ConfigError(f"{run_file}: differs from the run file stored in {snap.path}; restore it to restart")
+    theirs, ours = stored.model_dump(), cfg.model_dump()
+    changed = [key for key in ours if ours[key] != theirs.get(key)]
+    if [key for key in changed if key not in END_KEYS]:
+        raise ConfigError(
+            f"{run_file}: differs from the run file stored in {snap.path} in {', '.join(changed)}; restore it to "
+            f"restart (only {' or '.join(END_KEYS)} may change, to move the run's end)"
+        )
+    if end:
+        key = "t_end" if cfg.timed else "steps"
+        given = ", ".join(f"{k} = {v!r}" for k, v in end.items())
+        if set(end) != {key}:
+            kind = 'dt = "courant"' if cfg.timed else "a fixed dt"
+            raise ConfigError(f"{given}: this run has {kind}; its end is {key}")
+        data = cfg.to_dict()
+        set_key(data, key, end[key])
+        cfg = parse_config(data, f"{run_file} with {given}", base=cfg._base, read_files=False)
+    if cfg.timed and cfg.t_end < snap.time:
+        raise ConfigError(f"t_end = {cfg.t_end!r}: the run is at t = {snap.time:.6g} already; give a later t_end")
+    if not cfg.timed and cfg.steps < snap.step:
+        raise ConfigError(f"steps = {cfg.steps}: the run is at step {snap.step} already; give more steps")
     if snap.acc is None:
         raise SnapshotError(f"{snap.path}: has no Accelerations; cannot restart from it")
     p = particles_from_snapshot(snap)
