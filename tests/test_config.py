@@ -39,6 +39,8 @@ def _with(line=None, body=None, replace=None):
 CATALOGUE = [
     (_with("colour = 'red'"), ["unknown key 'colour'", "allowed keys"]),
     (_with(body="spin = 1.0"), ["unknown key 'body[0].spin'", "allowed keys"]),
+    (_with("kernal = 'cubic'"), ["unknown key 'kernal'; did you mean 'kernel'?", "allowed keys"]),
+    (_with(body="centre = [1.0, 0.0]"), ["unknown key 'body[0].centre'; did you mean 'center'?"]),
     (_with(replace={"dim = 2": "dim = 4"}), ["'dim'", "4", "1, 2 or 3"]),
     (_with(replace={"dim = 2": "dim = 0"}), ["'dim'", "0"]),
     (_with(replace={"dim = 2": 'dim = "2"'}), ["'dim'", "'2'"]),

@@ -7,6 +7,7 @@ wrong types, NaN or inf and out-of-range values are refused with a
 """
 
 import copy
+import difflib
 import math
 import re
 import tomllib
@@ -697,7 +698,9 @@ def _format_validation(err: ValidationError, data: dict, source: str) -> str:
     key = _loc(loc)
     if e["type"] == "extra_forbidden":
         allowed = sorted((Body if "body" in loc[:1] and len(loc) > 1 else RunConfig).model_fields)
-        return f"{source}: unknown key '{key}' (allowed keys: {', '.join(allowed)})"
+        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1, cutoff=0.75)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        return f"{source}: unknown key '{key}'{hint} (allowed keys: {', '.join(allowed)})"
     if e["type"] == "missing":
         return f"{source}: required key '{key}' is missing"
     msg = e["msg"]
