@@ -289,3 +289,8 @@ def test_variants_share_the_loops_that_read_no_scheme_and_no_kernel():
     assert one_h.mask_pass is not cubic.mask_pass and in_3d.mask_pass is not cubic.mask_pass
     assert one_h.scheme.newton_h is cubic.scheme.newton_h and in_3d.scheme.newton_h is not cubic.scheme.newton_h
     assert build("standard", "cubic", 1, False).scheme.morris_monaghan is cubic.scheme.morris_monaghan
+    # a constant in the shared copies' cache names (a loop reading the kernel would be named by it)
+    from toystar.kernels import get_kernel
+    from toystar.sph.build import _tag_value
+
+    assert [_tag_value(v) for v in (get_kernel("quintic").module, True, 3)] == ["quintic", 1, 3]

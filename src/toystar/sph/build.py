@@ -264,6 +264,11 @@ def _reads(module, fn):
     return names, callees
 
 
+def _tag_value(value):
+    """A compile-time constant in a cache name: a module (K) by its last name, else as an integer."""
+    return value.__name__.rsplit(".", 1)[-1] if isinstance(value, types.ModuleType) else int(value)
+
+
 @functools.cache
 def _particle_loop(scheme_name, name, fixed, digest):
     """The particle loop ``name`` of a scheme compiled with the compile-time
@@ -278,7 +283,8 @@ def _particle_loop(scheme_name, name, fixed, digest):
     module = SCHEMES[scheme_name]
     fn = getattr(module, name)
     globs = dict(vars(module), **dict(fixed))
-    tag = "_".join([scheme_name, *(f"{c.lower()}{int(v)}" for c, v in fixed), digest])
+    # (K, the kernel module, by its name; the switches and DIM as numbers)
+    tag = "_".join([scheme_name, *(f"{c.lower()}{_tag_value(v)}" for c, v in fixed), digest])
     for callee in reversed(_reads(module, fn)[1]):  # (its marked callees first, as copies of their own)
         globs[callee] = _compile(getattr(module, callee), getattr(module, callee)._toystar_flavour, globs, tag)
     return _compile(fn, fn._toystar_flavour, globs, tag)
