@@ -191,7 +191,7 @@ def test_courant_run_stopped_and_restarted_is_bit_identical(tmp_path):
 
 @pytest.mark.parametrize("timed", [False, True], ids=["steps", "t_end"])
 def test_a_finished_run_extended_equals_one_run_to_the_later_end(tmp_path, timed):
-    # restart_run(end=...): the run goes on from its last snapshot to the new
+    # restart_run(steps= or t_end=): the run goes on from its last snapshot to the new
     # end, with the same steps as a run to that end from the start (the old
     # end, a multiple of output_interval, is a step of that run too)
     physics = {"eos": "adiabatic", "viscosity": "monaghan", "gravity": 0.0, "damping": 0.0}
@@ -204,7 +204,7 @@ def test_a_finished_run_extended_equals_one_run_to_the_later_end(tmp_path, timed
         base = {"dim": 2, "dt": 0.02, "output_every": 5, **physics, **body}
     start_run(parse_config({**base, key: ends[1]}), tmp_path / "whole", progress=False)
     start_run(parse_config({**base, key: ends[0]}), tmp_path / "parts", progress=False)
-    sim, result = restart_run(tmp_path / "parts", progress=False, end={key: ends[1]})
+    sim, result = restart_run(tmp_path / "parts", progress=False, **{key: ends[1]})
     assert result["completed"] and result["steps"] > 0
     assert_same(
         read_snapshot(snapshot_paths(tmp_path / "whole")[-1]), read_snapshot(snapshot_paths(tmp_path / "parts")[-1])
@@ -234,7 +234,7 @@ def test_restart_names_what_changed_and_refuses_an_end_already_past(tmp_path):
         ({"steps": 0}, "steps"),
     ):
         with pytest.raises(ConfigError, match=re.escape(words)):
-            restart_run(tmp_path / "run", progress=False, end=end)
+            restart_run(tmp_path / "run", progress=False, **end)
     run_file.write_text(text.replace("damping = 1.0", "damping = 0.5"))
     with pytest.raises(ConfigError, match="in damping; restore it"):
         restart_run(tmp_path / "run", progress=False)

@@ -241,11 +241,17 @@ def run(config, out=None, overwrite=False, progress=False, figures=False) -> Run
             result["wall_seconds"],
         )  # fmt: skip
     sim, result = start_run(cfg, out, overwrite=overwrite, progress=progress)
+    return _finished(out, sim, result, figures)
+
+
+def _finished(folder, sim, result, figures):
+    """The :class:`Run` in ``folder`` after ``sim`` ran (``result``: of
+    :func:`toystar.runner.execute`), with the figures of ``toystar run`` first if ``figures``."""
     if figures:
         from .plotting.figures import run_figures
 
-        run_figures(out, snapshot_paths(out), sim.cfg, sim.gravity, Path(out).name)
-    r = load_run(out)
+        run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
+    r = load_run(folder)
     r.completed, r.wall_seconds = result["completed"], result["wall_seconds"]
     return r
 
@@ -257,12 +263,5 @@ def restart(folder, steps=None, t_end=None, progress=False, figures=False) -> Ru
     (:func:`toystar.runner.restart_run`). Returns the :class:`Run`."""
     from .runner import restart_run
 
-    end = {k: v for k, v in (("steps", steps), ("t_end", t_end)) if v is not None}
-    sim, result = restart_run(folder, progress=progress, end=end)
-    if figures:
-        from .plotting.figures import run_figures
-
-        run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
-    r = load_run(folder)
-    r.completed, r.wall_seconds = result["completed"], result["wall_seconds"]
-    return r
+    sim, result = restart_run(folder, progress=progress, steps=steps, t_end=t_end)
+    return _finished(folder, sim, result, figures)

@@ -65,15 +65,14 @@ def run(run_file, out, restart, overwrite, steps, t_end, no_figures, quiet):
     (to a later end, a finished run too, with --steps or --t-end)."""
     from .runner import report_stop, restart_run, start_run
 
-    end = {k: v for k, v in (("steps", steps), ("t_end", t_end)) if v is not None}
-    if end and restart is None:
+    if (steps is not None or t_end is not None) and restart is None:
         _fail(
             "--steps and --t-end move the end of a run continued with --restart DIR; a new run takes them from RUN_FILE"
         )
     if restart is not None:
         if run_file is not None or out is not None:
             _fail("--restart DIR takes no RUN_FILE and no --out (the run file is kept in DIR)")
-        sim, result = restart_run(restart, progress=not quiet, end=end)
+        sim, result = restart_run(restart, progress=not quiet, steps=steps, t_end=t_end)
         folder = restart
     else:
         if run_file is None or out is None:

@@ -257,12 +257,12 @@ def last_snapshot(folder):
 END_KEYS = ("steps", "t_end")
 
 
-def restart_run(folder, progress=True, end=None):
+def restart_run(folder, progress=True, steps=None, t_end=None):
     """Continue the run stored in ``folder`` from its last complete snapshot.
 
-    ``end``: a new end for the run, ``{"steps": N}`` (fixed dt) or
-    ``{"t_end": T}`` (dt = "courant"), past the snapshot's step or time: a
-    finished run goes on to it (run.toml is rewritten with it). run.toml may
+    ``steps`` (fixed dt) or ``t_end`` (dt = "courant"): a new end for the
+    run, past the snapshot's step or time: a finished run goes on to it
+    (run.toml is rewritten with it). run.toml may
     also differ from the configuration stored in the snapshot in those keys
     (:data:`END_KEYS`) alone, edited by hand; any other change is refused.
     The run then takes the same steps as one run to the new end from the
@@ -283,6 +283,7 @@ def restart_run(folder, progress=True, end=None):
             f"{run_file}: differs from the run file stored in {snap.path} in {', '.join(changed)}; restore it to "
             f"restart (only {' or '.join(END_KEYS)} may change, to move the run's end)"
         )
+    end = {k: v for k, v in (("steps", steps), ("t_end", t_end)) if v is not None}
     if end:
         key = "t_end" if cfg.timed else "steps"
         given = ", ".join(f"{k} = {v!r}" for k, v in end.items())

@@ -232,7 +232,7 @@ def build(scheme_name: str, kernel_name: str, dim: int, uniform_h: bool, options
     trav_globals = dict(vars(traversal), S=ns, **consts)
     compiled = {}
     for name, flavour in traversal.TEMPLATES.items():
-        if name in ("mask_layout", "_mask_row", "mask_pass"):
+        if name in traversal.MASK_LOOPS:
             continue  # (shared by every scheme and kernel: _mask_loops)
         compiled[name] = _compile(getattr(traversal, name), flavour, trav_globals, tag)
         trav_globals[name] = compiled[name]

@@ -1014,9 +1014,10 @@ def force_pairs(
 #: compiles them once for each dimension and kind of h (with the helpers
 #: they call, whose copies the other templates have too), not for every
 #: scheme, kernel and option: about 8 s of compiling a variant on a cold
-#: cache (benchmarks/RESULTS.md, session 29)
-MASK_TEMPLATES = ("_row_span", "_cell_spans", "_words", "_mask_words", "mask_layout", "_dist2", "_mask_word",
-                  "_mask_row", "mask_pass")  # fmt: skip
+#: cache (benchmarks/RESULTS.md, session 29). ``MASK_LOOPS``: those only
+#: they use, which the variants' own builds leave out.
+MASK_LOOPS = ("mask_layout", "_mask_row", "mask_pass")
+MASK_TEMPLATES = ("_row_span", "_cell_spans", "_words", "_mask_words", "_dist2", "_mask_word", *MASK_LOOPS)
 
 #: template name -> how build compiles its copies
 TEMPLATES = {
