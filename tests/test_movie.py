@@ -97,6 +97,7 @@ def test_bad_movie_requests_are_refused(run2d, tmp_path):
         (["--out", str(tmp_path / "m.mp4"), "--size", "big"], "WIDTHxHEIGHT"),
         (["--out", str(tmp_path / "m.mp4"), "--size", "641x360"], "even"),
         (["--out", str(tmp_path / "m.mp4"), "--render", "colour"], "allowed: rho"),
+        (["--out", str(tmp_path / "m.mp4"), "--field", "colour"], "allowed: rho"),  # (render's name for it)
         (["--out", str(tmp_path / "m.mp4"), "--fps", "0"], "at least 1"),
     ):
         res = CliRunner().invoke(main, ["animate", str(run2d), *args])

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from toystar.validation import GROUPS, Case, markdown_table, mode_tolerance, run_suite
+from toystar.validation import GROUPS, PLANS, Case, collision_cases, markdown_table, mode_tolerance, run_suite
 
 KEYS = {"name", "measured", "exact", "error", "tolerance", "passed", "reason"}
 
@@ -37,6 +37,15 @@ def test_table_marks_failures():
     cases = [Case("a", 1.0, 0.0, 1.0, 0.5, False, "r", "g"), Case("b", 0.1, 0.0, 0.1, 0.5, True, "r", "g", order=-1.0)]
     table = markdown_table(cases)
     assert "**no**" in table.splitlines()[2] and "| yes |" in table.splitlines()[3] and "| -1 |" in table
+
+
+def test_collision_cases_pass_each_with_its_error_within_its_tolerance():
+    # every case reads one way: passed, error <= tolerance (the shock
+    # heating's error is the inverse of its heating factor, measured 3.62)
+    cases, _ = collision_cases(PLANS["quick"])
+    assert len(cases) == 4 and all(c.passed for c in cases)
+    for c in cases:
+        assert c.error <= c.tolerance, (c.name, c.error, c.tolerance)
 
 
 def test_mode_tolerances_grow_with_the_mode_and_are_tight_for_the_exact_ones():

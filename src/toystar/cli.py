@@ -267,7 +267,11 @@ def reference(out):
     help=".mp4 or .gif (a .png: one frame, see --frame)",
 )  # fmt: skip
 @click.option(
-    "--render", "field", default=None, help="Render this field (rho, pressure, u, speed, ...); default particles."
+    "--render",
+    "--field",
+    "field",
+    default=None,
+    help="Render this field (rho, pressure, u, speed, ...; --field as in toystar render); default particles.",
 )
 @click.option(
     "--project", "project", is_flag=False, flag_value="z", default=None, metavar="[x|y|z]",

@@ -328,9 +328,9 @@ def collision_cases(plan):
         Case(f"collision: interpenetration ({label})", through, 0.0, through, 0.01, bool(through <= 0.01),
              "fraction of a star more than 0.3 past the contact plane <= 1% (without viscosity: "
              f"{interpenetration(bare.p):.0%})", "collision"),
-        Case(f"collision: shock heating ({label})", heat, 1.0, heat, 2.5, bool(heat >= 2.5),
-             "thermal energy after / before >= 2.5 (the kinetic energy of the approach becomes heat)",
-             "collision"),
+        Case(f"collision: shock heating ({label})", heat, 1.0, 1.0 / heat, 0.4, bool(1.0 / heat <= 0.4),
+             "measured: thermal energy after / before (1: no heating); error: its inverse, <= 0.4, so heated "
+             "at least 2.5-fold (the kinetic energy of the approach becomes heat)", "collision"),
         Case(f"collision: total energy ({label})", d1["total"], d0["total"], energy, 6e-3, bool(energy <= 6e-3),
              "relative change <= 6e-3 at dt = 0.005 (the leapfrog's truncation error; second order)", "collision"),
         Case(f"collision: momentum ({label})", mom, 0.0, mom, 1e-13, bool(mom <= 1e-13),
