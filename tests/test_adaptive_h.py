@@ -123,6 +123,38 @@ def test_newton_keeps_an_h_at_its_root_and_steps_towards_it():
     assert active.tolist() == [False, True, True] and took.tolist() == [False, True, True]
 
 
+def test_a_particle_that_loses_its_neighbours_keeps_h_max_and_a_finite_state():
+    # a 1D random star of 100 particles in its gravity: two start 9e-5
+    # apart, and their pressure throws one out at about 3 (sound speeds);
+    # by t = 0.26 it is more than 2 h_max from the rest. Its h stays at the
+    # cap, where Omega = 1 (the formula's 0 for a self term alone once gave
+    # div v = 0 / 0, then a NaN h and density, and the run went on)
+    cfg = parse_config(
+        {"dim": 1, "kernel": "cubic", "smoothing_length": "adaptive", "dt": "courant", "t_end": 0.3,
+         "output_interval": 0.3, "gravity": "equilibrium", "damping": 1.0, "body": [{"n_particles": 100}]}
+    )  # fmt: skip
+    sim = Simulation(cfg)
+    sim.run()
+    p = sim.p
+    i = int(np.argmin(p.pos[:, 0]))
+    gap = np.sort(p.pos[:, 0])[1] - p.pos[i, 0]
+    assert gap > 2.0 * sim.h_max and p.h[i] == sim.h_max  # (alone: no neighbour within its support)
+    assert p.rho[i] == pytest.approx(p.mass[i] * float(KERNELS["cubic"].w_numpy(0.0, sim.h_max, 1)), rel=1e-12)
+    for values in (p.h, p.rho, p.divv, p.vel, p.alpha if p.alpha is not None else p.h):
+        assert np.isfinite(values).all()
+    assert p.divv[i] == 0.0
+    assert all(np.isfinite(v) for v in sim.diagnostics().values())
+
+
+def test_a_non_finite_h_stops_the_run_naming_the_particle():
+    from toystar.simulation import NumericalError
+
+    sim = Simulation(_star(2, 100))
+    sim.p.h[7] = np.nan
+    with pytest.raises(NumericalError, match=rf"ids \[{sim.p.ids[7]}\]; h = \[nan\].*likely cause: a non-finite h"):
+        sim.advance()
+
+
 def test_a_small_newton_step_converges_without_another_sum():
     # f = rho - m (eta / h)^2 with the density of a power law rho(h) = h^-a:
     # a step of 5e-4 h (between the tolerance 1e-4 and the acceptance 1e-3)

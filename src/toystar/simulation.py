@@ -372,10 +372,14 @@ class Simulation:
                 subset = np.flatnonzero(active) if subset is None else subset[active[subset]]
                 self.scheme.density(t, p, self._work, self.cfg, subset=subset)
         ids = p.ids[active][:10].tolist()
+        if np.isfinite(p.h[active]).all():
+            cause = "particles on top of each other or a density far from smooth"
+        else:
+            cause = "a non-finite h (NaN or inf), from a non-finite density, div v or position"
         raise NumericalError(
             f"the smoothing length did not converge in {self.H_ITERATIONS} sweeps at step {self.step_number} "
             f"(t = {self.time:g}) for {int(active.sum())} particles (ids {ids}; h = {p.h[active][:3].tolist()}); "
-            "likely cause: particles on top of each other or a density far from smooth"
+            f"likely cause: {cause}"
         )
 
     def signal_speeds(self):

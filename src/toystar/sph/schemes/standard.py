@@ -394,7 +394,9 @@ def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active,
     step = min(step, h_max)
     dh = step - hi_
     moved = abs(dh) > tol * hi_
-    again = moved and not (newton and abs(dh) <= accept * hi_)
+    # (a non-finite h takes no step, yet has not converged: summed again
+    # until the sweeps run out, and the run stops naming it)
+    again = (moved and not (newton and abs(dh) <= accept * hi_)) or not math.isfinite(hi_)
     active[i] = again
     took[i] = moved
     h[i] = step if moved else hi_
@@ -404,13 +406,20 @@ def _newton_step(i, h, m, rho, drho_dh, eta, tol, accept, h_max, lo, hi, active,
 
 
 @particle_loop
-def grad_h_omega(h, rho, drho_dh, pr, divv, curl):
+def grad_h_omega(h, rho, drho_dh, pr, divv, curl, h_max):
     """pr_i, div v_i and curl v_i divided by Omega_i = 1 + h_i / (d rho_i)
     d rho_i / d h_i (Price 2012, eqs. 29, 34 and 65 with h = eta (m / rho)^(1/d)).
     Only the curl's components that can be nonzero: z in 2D, none in 1D
-    (the others stay 0; one pass over the (N, 3) array fewer in 2D)."""
+    (the others stay 0; one pass over the (N, 3) array fewer in 2D).
+
+    A particle held at the cap ``h_max`` (:func:`newton_h`) has Omega_i = 1:
+    its h no longer follows its density (d h_i / d rho_i = 0, so the
+    Lagrangian's constraint, and with it Omega, drops out; the pair terms
+    stay antisymmetric). The formula would give it less, and 0 once it has
+    lost every neighbour (its self term alone, rho_i = m_i W(0, h_i) ~ h_i^-d,
+    so h_i / (d rho_i) d rho_i / d h_i = -1): div v 0 / 0, then a NaN h."""
     for i in prange(h.shape[0]):
-        omega = 1.0 + h[i] / (DIM * rho[i]) * drho_dh[i]
+        omega = 1.0 + h[i] / (DIM * rho[i]) * drho_dh[i] if h[i] < h_max else 1.0
         pr[i] /= omega
         divv[i] /= omega
         if DIM == 3:
@@ -540,7 +549,7 @@ def forces(t, p, work, cfg, adaptive=False, dt=0.0):
         eos.polytrope_state(p.rho, cfg.k, gamma, p.pressure, work["pr"], work["cs"])
     sch = t.loops.scheme
     if adaptive:
-        sch.grad_h_omega(p.h, p.rho, work["drho_dh"], work["pr"], work["divv"], work["curl"])
+        sch.grad_h_omega(p.h, p.rho, work["drho_dh"], work["pr"], work["divv"], work["curl"], cfg.h_max)
     if cfg.viscosity_switch == "morris_monaghan":
         sch.morris_monaghan(p.alpha, p.dalpha, work["divv"], work["cs"], t.h, cfg.alpha_min, cfg.alpha_max)
     elif cfg.viscosity_switch == "cullen_dehnen":
