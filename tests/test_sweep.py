@@ -107,6 +107,26 @@ def test_invalid_sweep_files_are_refused_before_anything_runs(tmp_path, text, wo
     assert not (tmp_path / "out").exists()
 
 
+def test_a_run_that_blows_up_is_a_failed_row_not_a_retried_task(tmp_path):
+    # a NumericalError is the run's own, the same at every try: the task
+    # returns it as the run's row, with the diagnostics up to there (raised,
+    # dask retried it three times and logged each try as a crash)
+    from toystar.sweep import prepare, run_task
+
+    folder = tmp_path / "blow"
+    folder.mkdir()
+    (folder / "base.toml").write_text(
+        'dim = 2\nkernel = "cubic"\nsmoothing_length = 0.1\n[[body]]\nn_particles = 200\n'
+    )
+    (folder / "sweep.toml").write_text('base = "base.toml"\n[[axis]]\nkey = "dt"\nvalues = [3.0]\n')
+    (run,) = prepare(load_sweep(folder / "sweep.toml"), tmp_path / "out")
+    row = run_task(str(run), 1)
+    assert row["status"].startswith("failed: NumericalError: particles beyond"), row["status"]
+    assert "stability limit" in row["status"] and row["time"] == 0.0  # (the diagnostics of step 0)
+    last = (run / "run.log").read_text().splitlines()[-1]  # (the folder's record of how it ended)
+    assert "failed after" in last and "particles beyond" in last
+
+
 def test_run_names_carry_the_axis_values(tmp_path):
     sweep = load_sweep(write(tmp_path))
     names = [name for name, _, _ in sweep.runs]

@@ -14,7 +14,7 @@ from pathlib import Path
 from .config import ConfigError, loads_config, parse_config, set_key
 from .io.output import RunWriter, read_diagnostics, snapshot_paths
 from .io.snapshot import SnapshotError, particles_from_snapshot, read_snapshot
-from .simulation import Simulation
+from .simulation import NumericalError, Simulation
 
 
 class OutputError(RuntimeError):
@@ -161,7 +161,8 @@ def log_line(folder, text):
 def execute(sim, writer, desc="run", progress=True, folder=None):
     """Run ``sim`` with ``writer``, a progress bar and signal handling;
     ``folder`` gets the run.log lines (start: command, versions, threads,
-    particles; end: steps, wall time, steps per second).
+    particles; end: steps, wall time, steps per second, or the NumericalError
+    that stopped the run).
 
     Returns a dict with ``completed`` (bool), ``wall_seconds``, ``steps``
     (taken in this call) and ``signal`` (the signal number that stopped the
@@ -178,8 +179,12 @@ def execute(sim, writer, desc="run", progress=True, folder=None):
         f"{sim.dim}D, scheme {sim.scheme_name}, kernel {sim.kernel.name} | from step {step0}, t = {sim.time:.6g}",
     )
     t0 = time.perf_counter()
-    with catch_signals(flag), Progress(sim, desc, progress) as bar:
-        completed = sim.run(on_output=writer, progress=bar.update, should_stop=flag)
+    try:
+        with catch_signals(flag), Progress(sim, desc, progress) as bar:
+            completed = sim.run(on_output=writer, progress=bar.update, should_stop=flag)
+    except NumericalError as err:  # (the folder's record says how the run ended)
+        log_line(folder, f"{desc}: failed after {time.perf_counter() - t0:.3f} s: {err}")
+        raise
     wall = time.perf_counter() - t0
     steps = sim.step_number - step0
     state = "completed" if completed else f"stopped by signal {flag.signal}"

@@ -147,22 +147,28 @@ def run_task(folder, threads):
     from . import _numba
     from .io.output import read_diagnostics, snapshot_paths
     from .runner import restart_run, start_run
+    from .simulation import NumericalError
 
     folder = Path(folder)
     _numba.MAX_THREADS = int(threads)
     t0 = time.perf_counter()
     state = _state(folder)
-    if state == "done":
-        status = "done (earlier)"
-    elif state == "partial":
-        sim, result = restart_run(folder, progress=False)
-        status = "done (continued)" if result["completed"] else "stopped"
-    else:
-        from .config import loads_config
+    try:
+        if state == "done":
+            status = "done (earlier)"
+        elif state == "partial":
+            sim, result = restart_run(folder, progress=False)
+            status = "done (continued)" if result["completed"] else "stopped"
+        else:
+            from .config import loads_config
 
-        cfg = loads_config((folder / "run.toml").read_text(), str(folder / "run.toml"))
-        sim, result = start_run(cfg, folder, overwrite=True, progress=False)
-        status = "done" if result["completed"] else "stopped"
+            cfg = loads_config((folder / "run.toml").read_text(), str(folder / "run.toml"))
+            sim, result = start_run(cfg, folder, overwrite=True, progress=False)
+            status = "done" if result["completed"] else "stopped"
+    except NumericalError as err:
+        # (the run's own failure, the same at every try: its row, not an
+        # exception that dask would retry and log as a crash)
+        status = f"failed: NumericalError: {err}"[:300]
     row = {"status": status, "wall_seconds": round(time.perf_counter() - t0, 3)}
     rows = read_diagnostics(folder)
     if rows:
