@@ -164,6 +164,21 @@ def test_local_cluster_sweep_of_four_runs(local_sweep):
     assert same_run(out / "runs" / name, alone)
 
 
+def test_sweep_page_links_every_run_and_loads_in_a_browser(local_sweep, tmp_path):
+    folder, _, _ = local_sweep
+    out = folder / "out"
+    text = (out / "index.html").read_text()
+    names = [r["name"] for r in table(out)]
+    for name in names:  # the table's row and the link to the run's own page
+        assert f'<td class="text">{name}</td>' in text and f'href="runs/{name}/index.html"' in text
+        assert (out / "runs" / name / "index.html").exists()
+    assert text.count('<tr class="pass">') == 4 and "4 runs: 4 done" in text
+    from browser import open_page
+
+    images, _, failed = open_page(out / "index.html", tmp_path / "sweep_page.png")
+    assert failed == [] and images == {"sweep.png": True}
+
+
 def test_rerun_skips_finished_runs_and_continues_unfinished_ones(local_sweep, tmp_path):
     folder, path, _ = local_sweep
     out = folder / "out"

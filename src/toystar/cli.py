@@ -310,7 +310,7 @@ def animate(run_dir, out, field, project, plane, log, fps, size, frame):
 @click.argument("folder", type=click.Path(file_okay=False, path_type=Path))
 @_guarded
 def report(folder):
-    """Write FOLDER/index.html: the page of a run, a study or a validation folder."""
+    """Write FOLDER/index.html: the page of a run, a study, a sweep or a validation folder."""
     from .report import report as write_report
 
     if not Path(folder).is_dir():

@@ -1,4 +1,4 @@
-"""HTML report pages: a run folder, a study folder, a validation folder.
+"""HTML report pages: a run folder, a study folder, a sweep folder, a validation folder.
 
 Each page is ``DIR/index.html``, self-contained in its folder: the figures
 (``<img>``), the movies (``<video>``), the tables and the run files, every
@@ -162,6 +162,44 @@ def study_report(folder):
     return path
 
 
+def _number(text):
+    """A CSV cell as a number where it is one (for the table's rounding), else the text."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def sweep_report(folder):
+    """``folder/index.html`` of ``toystar sweep --out`` (sweep.csv, sweep.png,
+    runs/NAME/), and the page of each run folder, which the table links to;
+    returns its path."""
+    folder = Path(folder)
+    with open(folder / "sweep.csv") as f:
+        reader = csv.DictReader(f)
+        columns = list(reader.fieldnames or [])
+        rows = [{k: _number(v) if k not in ("name", "status") else v for k, v in r.items()} for r in reader]
+    done = sum(str(r.get("status", "")).startswith("done") for r in rows)
+    links = []
+    for r in rows:
+        run = folder / "runs" / r["name"]
+        if (run / "run.toml").exists():
+            run_report(run)
+            links.append(f'<a href="runs/{_e(r["name"])}/index.html">{_e(r["name"])}</a>')
+    parts = [
+        f"<p>{len(rows)} runs: {done} done, {len(rows) - done} failed or stopped (their status says why).</p>",
+        _table(
+            rows, columns, text_columns=("name", "status"),
+            row_class=lambda r: "pass" if str(r.get("status", "")).startswith("done") else "fail",
+        ),
+        _media(folder, _figures(folder)),
+        "<p>Run pages: " + ", ".join(links) + "</p>",
+    ]  # fmt: skip
+    path = folder / "index.html"
+    atomic_write_text(path, _page(f"toystar sweep: {folder.name}", "\n".join(parts)))
+    return path
+
+
 def validation_report(folder):
     """``folder/index.html`` of ``toystar validate --out`` (validation.json, figures); returns its path."""
     folder = Path(folder)
@@ -182,10 +220,12 @@ def validation_report(folder):
 
 
 def report(folder):
-    """The page of whatever ``folder`` holds: a study, a validation or a run."""
+    """The page of whatever ``folder`` holds: a study, a sweep, a validation or a run."""
     folder = Path(folder)
     if (folder / "summary.json").exists():
         return study_report(folder)
+    if (folder / "sweep.csv").exists():
+        return sweep_report(folder)
     if (folder / "validation.json").exists():
         return validation_report(folder)
     return run_report(folder)

@@ -285,7 +285,7 @@ def _client(workers=None, scheduler=None):
 
 def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress=True, echo=print):
     """Run the sweep file ``path`` into ``out``: returns (rows, seconds).
-    Writes ``out/sweep.csv`` and ``out/sweep.png``."""
+    Writes ``out/sweep.csv``, ``out/sweep.png`` and the page ``out/index.html``."""
     from tqdm import tqdm
 
     sweep = load_sweep(path)
@@ -331,6 +331,12 @@ def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress
         plot(out / "sweep.png", rows, sweep.axes)
     except Exception as err:  # noqa: BLE001 (a figure must not lose the table)
         echo(f"toystar: sweep.png not written ({err})")
+    try:
+        from .report import sweep_report
+
+        sweep_report(out)
+    except Exception as err:  # noqa: BLE001 (nor must the page)
+        echo(f"toystar: index.html not written ({err})")
     echo(f"toystar: {len(rows)} runs in {seconds:.1f} s (cluster start {start_seconds:.1f} s) -> {out / 'sweep.csv'}")
     return rows, seconds
 
