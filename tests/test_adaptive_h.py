@@ -146,6 +146,26 @@ def test_a_particle_that_loses_its_neighbours_keeps_h_max_and_a_finite_state():
     assert all(np.isfinite(v) for v in sim.diagnostics().values())
 
 
+def test_omega_is_one_for_an_h_held_at_the_cap():
+    # below h_max: Omega = 1 + h / (d rho) d rho / d h divides P / rho^2, div v
+    # and curl v; at the cap h no longer follows rho, so Omega = 1 (the
+    # formula's 0.01 here, for a particle with few neighbours left, made its
+    # pressure force 100 times too strong: the seed-plus head-on collision
+    # blew up at t = 0.48 with 4 particles at the cap)
+    from toystar.particles import component_array
+
+    sim = Simulation(_star(2, 50))
+    h = np.array([0.1, 0.2])
+    rho = np.ones(2)
+    drho_dh = np.array([-1.0, -9.9])
+    pr, divv, curl = np.ones(2), np.ones(2), component_array(2, np.ones((2, 3)))
+    sim.loops.scheme.grad_h_omega(h, rho, drho_dh, pr, divv, curl, 0.2)
+    omega = np.array([1.0 + 0.1 / 2 * -1.0, 1.0])
+    np.testing.assert_allclose(pr, 1.0 / omega, rtol=1e-15)
+    np.testing.assert_allclose(divv, 1.0 / omega, rtol=1e-15)
+    np.testing.assert_allclose(curl[:, 2], 1.0 / omega, rtol=1e-15)
+
+
 def test_a_non_finite_h_stops_the_run_naming_the_particle():
     from toystar.simulation import NumericalError
 
