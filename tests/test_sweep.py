@@ -107,12 +107,14 @@ def test_invalid_sweep_files_are_refused_before_anything_runs(tmp_path, text, wo
     assert not (tmp_path / "out").exists()
 
 
-def test_a_run_that_blows_up_is_a_failed_row_not_a_retried_task(tmp_path):
+def test_a_run_that_blows_up_is_a_failed_row_not_a_retried_task(tmp_path, monkeypatch):
     # a NumericalError is the run's own, the same at every try: the task
     # returns it as the run's row, with the diagnostics up to there (raised,
     # dask retried it three times and logged each try as a crash)
+    from toystar import _numba
     from toystar.sweep import prepare, run_task
 
+    monkeypatch.setattr(_numba, "MAX_THREADS", _numba.MAX_THREADS)  # (a task sets it: put back afterwards)
     folder = tmp_path / "blow"
     folder.mkdir()
     (folder / "base.toml").write_text(
