@@ -142,6 +142,26 @@ def test_collision_with_viscosity_stops_heats_and_conserves():
     assert abs(d1["total"] / d0["total"] - 1) < 6e-3
 
 
+def test_seed_plus_head_on_collision_runs_to_its_end_and_conserves_energy():
+    # the study's own run file (2 x 2000 particles, adaptive h, Cullen &
+    # Dehnen, the adiabatic gas, Courant steps): measured 1043 steps, total
+    # energy -1.4e-5 relative, dozens of particles thrown out to h_max. With
+    # the grad-h factor of a capped h taken from its formula (near 0 for a
+    # particle with few neighbours left) it stopped at t = 0.48 with
+    # non-finite accelerations; at the cap Omega = 1 (grad_h_omega)
+    from toystar.config import load_config
+    from toystar.studies import study_files
+
+    (path,) = [f for f in study_files("seed-plus") if f.name == "headon_plus.toml"]
+    sim = Simulation(load_config(path))
+    e0 = sim.diagnostics()["total"]
+    assert sim.run()
+    p = sim.p
+    assert sim.time == pytest.approx(1.0, abs=1e-12) and (p.h >= sim.h_max).sum() > 10
+    assert abs(sim.diagnostics()["total"] / e0 - 1) < 1e-4
+    assert np.isfinite(p.rho).all() and np.isfinite(p.h).all()
+
+
 def test_collision_energy_error_converges_with_dt():
     # measured relative errors 3.2e-3, 3.3e-4 at dt = 0.005, 0.0025: at least
     # second order (leapfrog with predicted v and u in the forces)
