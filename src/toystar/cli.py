@@ -330,7 +330,7 @@ def report(folder):
 @_guarded
 def sweep(sweep_file, out, workers, scheduler, overwrite, quiet):
     """Run every combination of a sweep file's axes on dask.distributed."""
-    from .sweep import load_sweep, run_sweep
+    from .sweep import finished, load_sweep, run_sweep
 
     if workers is not None and scheduler is not None:
         _fail("give --workers (a local cluster) or --scheduler ADDRESS (an existing one), not both")
@@ -341,7 +341,7 @@ def sweep(sweep_file, out, workers, scheduler, overwrite, quiet):
         rows, _ = run_sweep(sweep_file, out, workers, scheduler, overwrite, progress=not quiet, echo=click.echo)
     except KeyboardInterrupt:
         sys.exit(130)
-    failed = [r["name"] for r in rows if not str(r.get("status", "")).startswith("done")]
+    failed = [r["name"] for r in rows if not finished(r)]
     if failed:
         _fail(f"{len(failed)} of {len(rows)} runs did not finish: {', '.join(failed[:5])} (see {out / 'sweep.csv'})", 1)
 

@@ -179,7 +179,9 @@ def sweep_report(folder):
         reader = csv.DictReader(f)
         columns = list(reader.fieldnames or [])
         rows = [{k: _number(v) if k not in ("name", "status") else v for k, v in r.items()} for r in reader]
-    done = sum(str(r.get("status", "")).startswith("done") for r in rows)
+    from .sweep import finished
+
+    done = sum(finished(r) for r in rows)
     links = []
     for r in rows:
         run = folder / "runs" / r["name"]
@@ -190,7 +192,7 @@ def sweep_report(folder):
         f"<p>{len(rows)} runs: {done} done, {len(rows) - done} failed or stopped (their status says why).</p>",
         _table(
             rows, columns, text_columns=("name", "status"),
-            row_class=lambda r: "pass" if str(r.get("status", "")).startswith("done") else "fail",
+            row_class=lambda r: "pass" if finished(r) else "fail",
         ),
         _media(folder, _figures(folder)),
         "<p>Run pages: " + ", ".join(links) + "</p>",

@@ -141,6 +141,16 @@ def load_sweep(path) -> Sweep:
 
 
 # ---- one run, as a task --------------------------------------------------------
+def failed_status(err):
+    """The status column of a run that raised ``err``."""
+    return f"failed: {type(err).__name__}: {err}"[:300]
+
+
+def finished(row):
+    """Whether a row of sweep.csv is a run that reached its end ("done", "done (earlier)", ...)."""
+    return str(row.get("status", "")).startswith("done")
+
+
 def run_task(folder, threads):
     """Run, continue or report the run folder ``folder`` (a task on a
     worker): returns its row of sweep.csv without the axis values."""
@@ -168,7 +178,7 @@ def run_task(folder, threads):
     except NumericalError as err:
         # (the run's own failure, the same at every try: its row, not an
         # exception that dask would retry and log as a crash)
-        status = f"failed: NumericalError: {err}"[:300]
+        status = failed_status(err)
     row = {"status": status, "wall_seconds": round(time.perf_counter() - t0, 3)}
     rows = read_diagnostics(folder)
     if rows:
@@ -311,7 +321,7 @@ def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress
                 try:
                     row = fut.result()
                 except Exception as err:  # noqa: BLE001 (a failed run is a row, the sweep goes on)
-                    row = {"status": f"failed: {type(err).__name__}: {err}"[:300]}
+                    row = {"status": failed_status(err)}
                 rows[i] = {
                     "name": name,
                     **{k: json.dumps(v) if isinstance(v, list) else v for k, v in values.items()},
