@@ -1,6 +1,7 @@
 """The Python API (toystar.load_config / run / load / load_run / render /
 export / to_sarracen) and the exports, read back."""
 
+import json
 import re
 import shutil
 import subprocess
@@ -193,8 +194,26 @@ def test_cli_export(star, tmp_path):
     assert res.exit_code == 2 and "fits" in res.output
     res = CliRunner().invoke(main, ["export", str(tmp_path / "missing.h5"), "--to", "csv"])
     assert res.exit_code == 2 and "no such file" in res.output
-    # a run folder where a snapshot is asked for: said so, with its last snapshot
-    last = sorted((folder / "runs/star/snapshots").glob("snap_*.h5"))[-1]
-    for command in (["info"], ["export", "--to", "csv"]):
-        res = CliRunner().invoke(main, [command[0], str(folder / "runs/star"), *command[1:]])
-        assert res.exit_code == 2 and f"a folder, not a snapshot file; its last snapshot is {last}" in res.output
+
+
+def test_cli_takes_a_run_folder_for_its_last_complete_snapshot(star, tmp_path):
+    folder, cfg, run = star
+    copy = tmp_path / "star"
+    shutil.copytree(folder / "runs/star", copy)
+    snaps = sorted((copy / "snapshots").glob("snap_*.h5"))
+    damaged = snaps[-1]
+    damaged.write_bytes(damaged.read_bytes()[:2000])  # a run killed while writing: skipped
+    last = snaps[-2]
+    res = CliRunner().invoke(main, ["info", str(copy)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["path"] == str(last) and f"its last complete snapshot, {last}" in res.stderr
+    out = tmp_path / "folder.csv"
+    res = CliRunner().invoke(main, ["export", str(copy), "--to", "csv", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["export", str(last), "--to", "csv", "--out", str(tmp_path / "file.csv")])
+    assert res.exit_code == 0 and out.read_text() == (tmp_path / "file.csv").read_text()
+    res = CliRunner().invoke(main, ["render", str(copy), "--field", "pressure", "--resolution", "64"])
+    assert res.exit_code == 0 and last.with_name(f"{last.stem}_pressure.png").stat().st_size > 1000, res.output
+    # a folder with no snapshots is still refused, saying what it is
+    res = CliRunner().invoke(main, ["info", str(copy / "snapshots")])
+    assert res.exit_code == 2 and "a folder, not a snapshot file" in res.output

@@ -40,6 +40,20 @@ def _guarded(fn):
     return wrapper
 
 
+def _read_snapshot(path):
+    """A SNAPSHOT argument: a snapshot file, or a run folder standing for its
+    last complete snapshot (named on stderr, so that ``info``'s JSON stays clean)."""
+    from .io.output import snapshot_paths
+    from .io.snapshot import read_snapshot
+    from .runner import last_snapshot
+
+    if Path(path).is_dir() and snapshot_paths(path):
+        s = last_snapshot(path)
+        click.echo(f"toystar: {path}: its last complete snapshot, {s.path}", err=True)
+        return s
+    return read_snapshot(path)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="toystar")
 def main():
@@ -129,14 +143,12 @@ def study(name, out, overwrite, no_figures, quiet, workers):
 @click.argument("snapshot", type=click.Path(path_type=Path))
 @_guarded
 def info(snapshot):
-    """Print what a snapshot holds."""
-    from .io.snapshot import read_snapshot
-
-    s = read_snapshot(snapshot)
+    """Print what a snapshot holds (a run folder: its last snapshot)."""
+    s = _read_snapshot(snapshot)
     click.echo(
         json.dumps(
             {
-                "path": str(snapshot),
+                "path": str(s.path),
                 "dim": s.dim,
                 "time": s.time,
                 "step": s.step,
@@ -155,13 +167,12 @@ def info(snapshot):
 @click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
 @_guarded
 def plot(snapshot, out):
-    """Plot the particles of one snapshot to a PNG."""
-    from .io.snapshot import read_snapshot
+    """Plot the particles of one snapshot (a run folder: its last) to a PNG."""
     from .plotting.figures import particle_panels
 
-    s = read_snapshot(snapshot)
-    out = out or Path(snapshot).with_suffix(".png")
-    particle_panels([s], out, str(snapshot))
+    s = _read_snapshot(snapshot)
+    out = out or s.path.with_suffix(".png")
+    particle_panels([s], out, str(s.path))
     click.echo(f"toystar: wrote {out}")
 
 
@@ -185,22 +196,22 @@ def plot(snapshot, out):
 @_guarded
 def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, vmax, cmap, normalise, save_grid):
     """Render a snapshot's field with the run's kernel: a 2D map, a 3D column
-    density (--project, the default: along z) or slice (--slice), a 1D profile."""
+    density (--project, the default: along z) or slice (--slice), a 1D profile.
+    SNAPSHOT may be a run folder: its last snapshot."""
     import matplotlib.pyplot as plt
 
-    from .io.snapshot import read_snapshot
     from .plotting.maps import render_figure
     from .rendering import render as render_field
 
     if cmap not in plt.colormaps():
         _fail(f"--cmap {cmap!r} is not a matplotlib colour map (e.g. magma, viridis, inferno)")
-    s = read_snapshot(snapshot)
+    s = _read_snapshot(snapshot)
     try:
         r = render_field(s, field, resolution, extent, project=project, slice=plane, normalise=normalise)
     except ValueError as err:
         _fail(str(err))
-    out = out or Path(snapshot).with_name(f"{Path(snapshot).stem}_{field}.png")
-    render_figure(r, out, str(snapshot), log=log, vmin=vmin, vmax=vmax, cmap=cmap)
+    out = out or s.path.with_name(f"{s.path.stem}_{field}.png")
+    render_figure(r, out, str(s.path), log=log, vmin=vmin, vmax=vmax, cmap=cmap)
     click.echo(f"toystar: wrote {out}")
     if save_grid:
         r.save_npz(save_grid)
@@ -213,11 +224,10 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
 @click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write.")
 @_guarded
 def export(snapshot, to, out):
-    """Write a snapshot as CSV or in SPLASH's ascii format (splash -f ascii FILE)."""
+    """Write a snapshot (a run folder: its last) as CSV or in SPLASH's ascii format (splash -f ascii FILE)."""
     from .exports import export as export_snapshot
-    from .io.snapshot import read_snapshot
 
-    path = export_snapshot(read_snapshot(snapshot), to, out)
+    path = export_snapshot(_read_snapshot(snapshot), to, out)
     click.echo(f"toystar: wrote {path}")
 
 
