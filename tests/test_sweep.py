@@ -14,8 +14,10 @@ import h5py
 import numpy as np
 import pytest
 
+import toystar
+from toystar.config import dumps_config, load_config
 from toystar.io.output import snapshot_paths
-from toystar.sweep import SweepError, load_sweep, run_sweep
+from toystar.sweep import SweepError, load_sweep, run_sweep, sweep_of
 
 # one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup),
 # the group of test_api.py, whose module runs first: its README calls compile the loops
@@ -49,6 +51,9 @@ values = [1.0, 1.5]
 key = "body[0].mass"
 values = [1.0, 2.0]
 """
+
+
+AXES = {"n": [1.0, 1.5], "body[0].mass": [1.0, 2.0]}  # SWEEP's, for the Python API
 
 
 def write(folder, steps=400, n=600, sweep=SWEEP):
@@ -104,6 +109,34 @@ def test_invalid_sweep_files_are_refused_before_anything_runs(tmp_path, text, wo
         capture_output=True, text=True,
     )  # fmt: skip
     assert res.returncode == 2 and words in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path):
+    path = write(tmp_path)
+    base = tmp_path / "base.toml"
+    plans = [load_sweep(path), sweep_of(load_config(base), AXES), sweep_of(base, AXES)]
+    runs = [[(name, values, dumps_config(cfg)) for name, values, cfg in plan.runs] for plan in plans]
+    assert len(runs[0]) == 4 and runs[1] == runs[0] and runs[2] == runs[0]
+    # the keys as given are varied, so that derived defaults follow: gamma = 1 + 1/n
+    assert [cfg.gamma for _, _, cfg in plans[1].runs] == [2.0, 2.0, 1.0 + 1.0 / 1.5, 1.0 + 1.0 / 1.5]
+    zipped = sweep_of(base, AXES, combine="zip")
+    assert [values for _, values, _ in zipped.runs] == [
+        {"n": 1.0, "body[0].mass": 1.0},
+        {"n": 1.5, "body[0].mass": 2.0},
+    ]
+    for axes, combine, words in [
+        ({"n": [1.0, -3.0]}, "product", "run 1 (n = -3.0) is invalid: the base RunConfig with n = -3.0: key 'n'"),
+        ([("n", [1.0])], "product", "must be a dict"),
+        ({"n": []}, "product", "values must be a non-empty list"),
+        ({"n": [1.0]}, "outer", 'allowed: "product", "zip"'),
+        ({"n": [1.0, 2.0], "k": [0.1]}, "zip", "equal length (n: 2, k: 1)"),
+    ]:
+        with pytest.raises(SweepError) as err:
+            toystar.parameter_sweep(load_config(base), tmp_path / "out", axes=axes, combine=combine)
+        assert words in str(err.value)
+    with pytest.raises(SweepError, match="workers = 0: must be at least 1"):
+        toystar.parameter_sweep(path, tmp_path / "out", workers=0)
     assert not (tmp_path / "out").exists()
 
 
@@ -189,9 +222,12 @@ def test_rerun_skips_finished_runs_and_continues_unfinished_ones(local_sweep, tm
     reference = final_arrays(victim)
     for p in snapshot_paths(victim)[3:]:
         p.unlink()
-    rows, _ = run_sweep(path, out, workers=2, progress=False, echo=lambda *a: None)
+    # (rerun through the Python API, from the base run and the axes: the same
+    # four runs, or their folders would be refused as another configuration's)
+    rows = toystar.parameter_sweep(load_config(folder / "base.toml"), out, axes=AXES, workers=2)
     statuses = [r["status"] for r in table(out)]
     assert statuses.count("done (earlier)") == 3 and statuses[1] == "done (continued)"
+    assert [r["status"] for r in rows] == statuses and [r["name"] for r in rows] == [r["name"] for r in table(out)]
     after = final_arrays(victim)
     assert all(np.array_equal(after[k], reference[k]) for k in reference)
 

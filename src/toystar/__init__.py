@@ -19,6 +19,7 @@ _API = {
     "parse_config": ("config", "parse_config"),
     "run": ("api", "run"),
     "restart": ("api", "restart"),
+    "parameter_sweep": ("api", "parameter_sweep"),
     "load": ("api", "load"),
     "load_run": ("api", "load_run"),
     "Snapshot": ("api", "Snapshot"),

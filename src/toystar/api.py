@@ -10,6 +10,7 @@
     snap.time, snap.dim, snap.config                 # the run configuration
     snap.pos, snap.vel, snap.mass, snap.rho, snap.pressure, snap.h, snap.ids, snap.body
     toystar.load_run("runs/star").diagnostics["total"]
+    rows = toystar.parameter_sweep(cfg, "sweeps/n", axes={"n": [1.0, 1.5]})  # or a sweep file
 
 Arrays are in the stored (cell-sorted) order of the snapshot; ``ids`` maps
 them to particles. ``pos``, ``vel`` and ``acc`` are (N, dim) in the run's own
@@ -265,3 +266,37 @@ def restart(folder, steps=None, t_end=None, progress=False, figures=False) -> Ru
 
     sim, result = restart_run(folder, progress=progress, steps=steps, t_end=t_end)
     return _finished(folder, sim, result, figures)
+
+
+def parameter_sweep(
+    spec, out, axes=None, combine="product", workers=None, scheduler=None, overwrite=False, progress=False
+):
+    """Run a parameter sweep on dask.distributed, as ``toystar sweep`` does;
+    returns its table: one dict a run, the rows of ``out/sweep.csv`` (name,
+    the axis values, status, wall_seconds, time, the energies, momentum,
+    ...). Each run is ``toystar.load_run(Path(out) / "runs" / row["name"])``.
+
+    ``spec``: a sweep file's path; or, with ``axes``, the base run, a
+    :class:`~toystar.config.RunConfig` or a run file's path, and ``axes`` a
+    dict ``{key: [values]}`` of run-file keys (``body[i].key`` for one
+    body's), combined as ``combine`` says ("product" or "zip"). Every
+    combination is validated before anything runs
+    (:class:`~toystar.sweep.SweepError`). ``workers``: a local cluster of
+    that many processes (default one per core); ``scheduler``: an existing
+    scheduler's address instead. Running the same sweep into ``out`` again
+    skips the finished runs and continues the others; ``overwrite`` starts
+    afresh. A run that blows up is a row whose status starts "failed:".
+    """
+    from .sweep import SweepError, load_sweep, run_sweep, sweep_of
+
+    plan = load_sweep(spec) if axes is None else sweep_of(spec, axes, combine)
+    if workers is not None and scheduler is not None:
+        raise SweepError("give workers (a local cluster) or scheduler (an existing one), not both")
+    if workers is not None and workers < 1:
+        raise SweepError(f"workers = {workers}: must be at least 1")
+    rows, _ = run_sweep(plan, out, workers, scheduler, overwrite, progress=progress, echo=print if progress else _quiet)
+    return rows
+
+
+def _quiet(*args, **kwargs):
+    pass

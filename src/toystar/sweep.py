@@ -95,37 +95,46 @@ def load_sweep(path) -> Sweep:
     base = (path.parent / doc["base"]).resolve()
     if not base.is_file():
         raise SweepError(f"{path}: key 'base' = {doc['base']!r}: no such run file ({base})")
-    combine = doc.get("combine", "product")
-    if combine not in ("product", "zip"):
-        raise SweepError(f'{path}: key \'combine\' = {combine!r}: allowed: "product", "zip"')
     axes_doc = doc.get("axis")
     if not isinstance(axes_doc, list) or not axes_doc:
         raise SweepError(f"{path}: needs at least one [[axis]] table with key and values")
     axes = []
     for i, ax in enumerate(axes_doc):
-        where = f"{path}: [[axis]] {i}"
         if not isinstance(ax, dict) or set(ax) - {"key", "values"}:
             extra = sorted(set(ax) - {"key", "values"}) if isinstance(ax, dict) else ["?"]
-            raise SweepError(f"{where}: unknown key {extra[0]!r} (allowed: key, values)")
-        if not isinstance(ax.get("key"), str):
-            raise SweepError(f'{where}: needs key = "a run-file key" (or "body[i].key")')
-        values = ax.get("values")
+            raise SweepError(f"{path}: [[axis]] {i}: unknown key {extra[0]!r} (allowed: key, values)")
+        axes.append((ax.get("key"), ax.get("values")))
+    try:
+        base_data = tomllib.loads(base.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise SweepError(f"{base}: malformed TOML: {err}") from None
+    return make_sweep(base_data, base.name, base.parent, axes, doc.get("combine", "product"), path, base)
+
+
+def make_sweep(base_data, base_name, base_dir, axes, combine="product", path="sweep", base=None) -> Sweep:
+    """The sweep of ``axes`` ([(key, [values])]) over the run-file data
+    ``base_data`` (a dict, as TOML reads it; ``base_name`` names it in
+    messages, ``base_dir`` is what its relative paths are relative to),
+    every combination validated as a run file; ``path`` names the sweep in
+    messages. Raises :class:`SweepError` as :func:`load_sweep` does."""
+    if combine not in ("product", "zip"):
+        raise SweepError(f'{path}: key \'combine\' = {combine!r}: allowed: "product", "zip"')
+    if not axes:
+        raise SweepError(f"{path}: needs at least one [[axis]] table with key and values")
+    for i, (key, values) in enumerate(axes):
+        if not isinstance(key, str):
+            raise SweepError(f'{path}: [[axis]] {i}: needs key = "a run-file key" (or "body[i].key")')
         if not isinstance(values, list) or not values:
-            raise SweepError(f"{where} ({ax['key']}): values must be a non-empty list")
-        axes.append((ax["key"], values))
+            raise SweepError(f"{path}: [[axis]] {i} ({key}): values must be a non-empty list")
     keys = [k for k, _ in axes]
     if len(set(keys)) != len(keys):
         raise SweepError(f"{path}: the axis key {next(k for k in keys if keys.count(k) > 1)!r} appears twice")
     if combine == "zip" and len({len(v) for _, v in axes}) != 1:
         lengths = ", ".join(f"{k}: {len(v)}" for k, v in axes)
         raise SweepError(f'{path}: combine = "zip" needs axes of equal length ({lengths})')
-    try:
-        base_data = tomllib.loads(base.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise SweepError(f"{base}: malformed TOML: {err}") from None
     lists = [v for _, v in axes]
     combos = itertools.product(*lists) if combine == "product" else zip(*lists, strict=True)
-    sweep = Sweep(path, base, combine, axes)
+    sweep = Sweep(path, base, combine, list(axes))
     for index, combo in enumerate(combos):
         values = dict(zip(keys, combo, strict=True))
         data = json.loads(json.dumps(base_data))  # a deep copy of plain TOML data
@@ -133,11 +142,29 @@ def load_sweep(path) -> Sweep:
         try:
             for k, v in values.items():
                 set_key(data, k, v)
-            cfg = parse_config(data, f"{base.name} with {label}", base=base.parent)
+            cfg = parse_config(data, f"{base_name} with {label}", base=base_dir)
         except ConfigError as err:
             raise SweepError(f"{path}: run {index} ({label}) is invalid: {err}") from None
         sweep.runs.append((run_name(index, values), values, cfg))
     return sweep
+
+
+def sweep_of(base, axes, combine="product") -> Sweep:
+    """The sweep of ``axes`` (a dict ``{key: [values]}``) over ``base``, a
+    :class:`~toystar.config.RunConfig` (the keys as it was given, so that
+    derived defaults such as gamma from n follow the axes) or a run file's
+    path; validated as :func:`load_sweep` validates a sweep file."""
+    from .config import RunConfig, load_config
+
+    if not isinstance(axes, dict):
+        raise SweepError(f"axes = {axes!r}: must be a dict {{key: [values]}}")
+    if isinstance(base, RunConfig):
+        data = base._source if base._source is not None else base.to_dict()
+        return make_sweep(data, "the base RunConfig", base._base, list(axes.items()), combine)
+    path = Path(base)
+    load_config(path)  # the base itself valid first: its own errors, not a combination's
+    data = tomllib.loads(path.read_text())
+    return make_sweep(data, path.name, path.resolve().parent, list(axes.items()), combine, "sweep", path.resolve())
 
 
 # ---- one run, as a task --------------------------------------------------------
@@ -294,11 +321,11 @@ def _client(workers=None, scheduler=None):
 
 
 def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress=True, echo=print):
-    """Run the sweep file ``path`` into ``out``: returns (rows, seconds).
+    """Run the sweep file ``path`` (or a :class:`Sweep`) into ``out``: returns (rows, seconds).
     Writes ``out/sweep.csv``, ``out/sweep.png`` and the page ``out/index.html``."""
     from tqdm import tqdm
 
-    sweep = load_sweep(path)
+    sweep = path if isinstance(path, Sweep) else load_sweep(path)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
