@@ -177,6 +177,15 @@ def test_good_file_parses_and_round_trips():
     assert cfg.body[0].center == [0.0, 0.0]
 
 
+def test_a_run_shorter_than_the_default_output_every_writes_at_its_last_step():
+    short = loads_config(_with(replace={"steps = 20\noutput_every = 5\n": "steps = 3\n"}))
+    assert short.output_every == 3 and loads_config(dumps_config(short)).output_every == 3
+    assert loads_config(_with(replace={"steps = 20\noutput_every = 5\n": "steps = 30\n"})).output_every == 10
+    # given, it is the user's: refused past steps (the catalogue's case), not cut
+    with pytest.raises(ConfigError, match="'output_every' = 10: must be <= steps"):
+        loads_config(_with(replace={"steps = 20\noutput_every = 5\n": "steps = 3\noutput_every = 10\n"}))
+
+
 def test_overlap_can_be_allowed():
     text = _with("allow_overlap = true", body="[[body]]\nn_particles = 10\nradius = 0.5\ncenter = [0.5, 0.0]")
     assert len(loads_config(text).body) == 2

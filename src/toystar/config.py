@@ -140,7 +140,10 @@ class RunConfig(BaseModel):
     )
     output_every: Annotated[int, Field(gt=0)] = Field(
         10,
-        description=("steps between snapshots (at most `steps`); the last step is always written"),
+        description=(
+            "steps between snapshots (at most `steps`; when not given, 10 or `steps` if fewer); the last step is "
+            "always written"
+        ),
     )
     courant: Annotated[float, Field(gt=0, le=1)] = Field(
         0.3,
@@ -403,6 +406,8 @@ class RunConfig(BaseModel):
             for key in ("t_end", "output_interval"):
                 if getattr(self, key) is not None:
                     raise _KeyError(key, getattr(self, key), 'is for dt = "courant"; a fixed dt uses steps')
+            if self.output_every > self.steps and "output_every" not in self.model_fields_set:
+                self.output_every = self.steps  # the default, for a run shorter than it
             if self.output_every > self.steps:
                 raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
         for i, b in enumerate(self.body):
