@@ -278,3 +278,14 @@ def test_adaptive_collision_identical_at_1_and_2_threads_in_separate_processes(t
         sa, sb = read_snapshot(a), read_snapshot(b)
         for name in ("pos", "vel", "rho", "h", "u", "acc", "ids"):
             np.testing.assert_array_equal(getattr(sa, name), getattr(sb, name))
+
+
+def test_one_particle_for_one_step_is_said_in_the_singular(tmp_path):
+    from click.testing import CliRunner
+
+    from toystar.cli import main
+
+    run_file = tmp_path / "one.toml"
+    run_file.write_text("dim = 2\nsteps = 1\n[[body]]\nn_particles = 1\n")
+    res = CliRunner().invoke(main, ["run", str(run_file), "--out", str(tmp_path / "out"), "--quiet", "--no-figures"])
+    assert res.exit_code == 0 and "toystar: 1 particle, 1 step in " in res.stdout, res.output

@@ -40,6 +40,11 @@ def _guarded(fn):
     return wrapper
 
 
+def _count(n, noun):
+    """``n noun``, the noun plural unless n is 1."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def _read_snapshot(path):
     """A SNAPSHOT argument: a snapshot file, or a run folder standing for its
     last complete snapshot (named on stderr, so that ``info``'s JSON stays clean)."""
@@ -104,12 +109,12 @@ def run(run_file, out, restart, overwrite, steps, t_end, no_figures, quiet):
 
         run_figures(folder, snapshot_paths(folder), sim.cfg, sim.gravity, Path(folder).name)
         run_report(folder)
-    took = f"{result['steps']} steps in {result['wall_seconds']:.2f} s"
+    took = f"{_count(result['steps'], 'step')} in {result['wall_seconds']:.2f} s"
     if restart is not None:  # (the steps of this call; the run's own count and time after them)
         took = f"{took}, now at step {sim.step_number}, t = {sim.time:.6g}"
         if result["steps"] == 0:
             took = f"the run was complete already (step {sim.step_number}, t = {sim.time:.6g}); no steps taken"
-    click.echo(f"toystar: {sim.p.n} particles, {took} -> {folder}")
+    click.echo(f"toystar: {_count(sim.p.n, 'particle')}, {took} -> {folder}")
 
 
 @main.command()
