@@ -148,7 +148,9 @@ def study(name, out, overwrite, no_figures, quiet, workers):
 @click.argument("snapshot", type=click.Path(path_type=Path))
 @_guarded
 def info(snapshot):
-    """Print what a snapshot holds (a run folder: its last snapshot)."""
+    """Print what a snapshot holds.
+
+    SNAPSHOT may be a run folder: its last complete snapshot."""
     s = _read_snapshot(snapshot)
     click.echo(
         json.dumps(
@@ -172,7 +174,9 @@ def info(snapshot):
 @click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
 @_guarded
 def plot(snapshot, out):
-    """Plot the particles of one snapshot (a run folder: its last) to a PNG."""
+    """Plot the particles of one snapshot to a PNG.
+
+    SNAPSHOT may be a run folder: its last complete snapshot."""
     from .plotting.figures import particle_panels
 
     s = _read_snapshot(snapshot)
@@ -202,7 +206,8 @@ def plot(snapshot, out):
 def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, vmax, cmap, normalise, save_grid):
     """Render a snapshot's field with the run's kernel: a 2D map, a 3D column
     density (--project, the default: along z) or slice (--slice), a 1D profile.
-    SNAPSHOT may be a run folder: its last snapshot."""
+
+    SNAPSHOT may be a run folder: its last complete snapshot."""
     import matplotlib.pyplot as plt
 
     from .plotting.maps import render_figure
@@ -229,7 +234,9 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
 @click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="File to write.")
 @_guarded
 def export(snapshot, to, out):
-    """Write a snapshot (a run folder: its last) as CSV or in SPLASH's ascii format (splash -f ascii FILE)."""
+    """Write a snapshot as CSV or in SPLASH's ascii format (splash -f ascii FILE).
+
+    SNAPSHOT may be a run folder: its last complete snapshot."""
     from .exports import export as export_snapshot
 
     path = export_snapshot(_read_snapshot(snapshot), to, out)
