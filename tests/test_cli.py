@@ -289,3 +289,26 @@ def test_one_particle_for_one_step_is_said_in_the_singular(tmp_path):
     run_file.write_text("dim = 2\nsteps = 1\n[[body]]\nn_particles = 1\n")
     res = CliRunner().invoke(main, ["run", str(run_file), "--out", str(tmp_path / "out"), "--quiet", "--no-figures"])
     assert res.exit_code == 0 and "toystar: 1 particle, 1 step in " in res.stdout, res.output
+
+
+def test_run_with_set_options_records_the_run_as_it_ran(tmp_path):
+    from click.testing import CliRunner
+
+    from toystar.cli import main
+    from toystar.config import load_config
+
+    run_file = tmp_path / "star.toml"
+    run_file.write_text("dim = 2\nsteps = 20\n[[body]]\nn_particles = 30\n")
+    out = tmp_path / "out"
+    args = ["run", str(run_file), "--out", str(out), "--quiet", "--no-figures", "--set", "steps=4", "--set", "n=1.5"]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    ran = load_config(out / "run.toml")
+    assert ran.steps == 4 and ran.n == 1.5 and read_snapshot(snapshot_paths(out)[-1]).step == 4
+    res = CliRunner().invoke(main, ["show-config", str(run_file), "--set", "kernel=quintic"])
+    assert res.exit_code == 0 and 'kernel = "quintic"' in res.stdout
+    res = CliRunner().invoke(main, ["run", str(run_file), "--out", str(tmp_path / "bad"), "--set", "n=-1"])
+    assert res.exit_code == 2 and "star.toml with n = -1: key 'n' = -1" in res.output
+    assert not (tmp_path / "bad").exists()
+    res = CliRunner().invoke(main, ["run", "--restart", str(out), "--set", "n=2"])
+    assert res.exit_code == 2 and "takes no RUN_FILE, --out or --set" in res.output

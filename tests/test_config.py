@@ -1,5 +1,6 @@
 """Run-file validation: every malformed file gets one message naming key, value and what is allowed."""
 
+import re
 import subprocess
 import sys
 
@@ -259,3 +260,48 @@ def test_the_pair_cache_default_is_the_traversals():
     from toystar.sph.build import Traversal
 
     assert RunConfig.model_fields["pair_cache"].default == Traversal.CACHE_BYTES
+
+
+@pytest.mark.parametrize(
+    "text,key,value",
+    [
+        ("n=1.5", "n", 1.5),
+        ("steps = 30", "steps", 30),
+        ("kernel=quintic", "kernel", "quintic"),
+        ('smoothing_length="adaptive"', "smoothing_length", "adaptive"),
+        ("balsara=true", "balsara", True),
+        ("body[1].velocity=[-1, 0.5]", "body[1].velocity", [-1, 0.5]),
+    ],
+)
+def test_set_options_read_toml_values_or_bare_words(text, key, value):
+    from toystar.config import parse_setting
+
+    got = parse_setting(text)
+    assert got == (key, value) and type(got[1]) is type(value)
+
+
+@pytest.mark.parametrize(
+    "text,words",
+    [("n", "expected KEY=VALUE"), ("=1", "expected KEY=VALUE"), ("velocity=[1,", "not a TOML value"),
+     ("n=1.5.3", "not a TOML value")],
+)  # fmt: skip
+def test_malformed_set_options_are_refused(text, words):
+    from toystar.config import parse_setting
+
+    with pytest.raises(ConfigError, match=re.escape(words)):
+        parse_setting(text)
+
+
+def test_overrides_replace_keys_before_validation_and_name_themselves(tmp_path):
+    from toystar.config import load_config
+
+    path = tmp_path / "run.toml"
+    path.write_text(GOOD)
+    cfg = load_config(path, {"n": 1.5, "body[0].velocity": [0.5, 0.0], "eos": "adiabatic"})
+    assert cfg.n == 1.5 and cfg.body[0].velocity == [0.5, 0.0]
+    assert cfg.gamma == 1.0 + 1.0 / 1.5  # the derived default follows the new n
+    assert load_config(path).model_dump() == loads_config(GOOD).model_dump()  # (the file is unchanged)
+    with pytest.raises(ConfigError, match=re.escape("run.toml with n = -1.0: key 'n' = -1.0")):
+        load_config(path, {"n": -1.0})
+    with pytest.raises(ConfigError, match=re.escape("there is no body 4")):
+        load_config(path, {"body[4].mass": 1.0})

@@ -40,6 +40,13 @@ def _guarded(fn):
     return wrapper
 
 
+def _settings(settings):
+    """The ``--set KEY=VALUE`` options as a dict of overrides (a key given twice: the last)."""
+    from .config import parse_setting
+
+    return dict(parse_setting(text) for text in settings)
+
+
 def _count(n, noun):
     """``n noun``, the noun plural unless n is 1."""
     return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
@@ -76,12 +83,19 @@ def main():
 @click.option(
     "--t-end", "t_end", type=float, default=None, help='With --restart: run to this time instead (dt = "courant").'
 )
+@click.option(
+    "--set", "settings", multiple=True, metavar="KEY=VALUE",
+    help="Replace a key of RUN_FILE (repeatable): n=1.5, kernel=quintic, body[1].velocity=[-1, 0].",
+)  # fmt: skip
 @click.option("--no-figures", is_flag=True, help="Skip the figures and animation.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @_guarded
-def run(run_file, out, restart, overwrite, steps, t_end, no_figures, quiet):
+def run(run_file, out, restart, overwrite, steps, t_end, settings, no_figures, quiet):
     """Run RUN_FILE (TOML) into --out, or continue a run with --restart DIR
-    (to a later end, a finished run too, with --steps or --t-end)."""
+    (to a later end, a finished run too, with --steps or --t-end).
+
+    --set KEY=VALUE replaces a key of RUN_FILE (a TOML value; a bare word is
+    a string); DIR/run.toml records the run as it ran."""
     from .runner import report_stop, restart_run, start_run
 
     if (steps is not None or t_end is not None) and restart is None:
@@ -89,14 +103,14 @@ def run(run_file, out, restart, overwrite, steps, t_end, no_figures, quiet):
             "--steps and --t-end move the end of a run continued with --restart DIR; a new run takes them from RUN_FILE"
         )
     if restart is not None:
-        if run_file is not None or out is not None:
-            _fail("--restart DIR takes no RUN_FILE and no --out (the run file is kept in DIR)")
+        if run_file is not None or out is not None or settings:
+            _fail("--restart DIR takes no RUN_FILE, --out or --set (the run file is kept in DIR)")
         sim, result = restart_run(restart, progress=not quiet, steps=steps, t_end=t_end)
         folder = restart
     else:
         if run_file is None or out is None:
             _fail("give RUN_FILE and --out DIR (or --restart DIR)")
-        cfg = load_config(run_file)
+        cfg = load_config(run_file, _settings(settings))
         sim, result = start_run(cfg, out, overwrite=overwrite, progress=not quiet)
         folder = out
     report_stop(result, folder)
@@ -245,12 +259,13 @@ def export(snapshot, to, out):
 
 @main.command("show-config")
 @click.argument("run_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--set", "settings", multiple=True, metavar="KEY=VALUE", help="Replace a key, as toystar run --set.")
 @_guarded
-def show_config(run_file):
+def show_config(run_file, settings):
     """Print RUN_FILE's resolved configuration (every key, defaults filled in)."""
     from .config import dumps_config
 
-    cfg = load_config(run_file)
+    cfg = load_config(run_file, _settings(settings))
     derived = {
         "scheme": cfg.scheme,
         "particles": cfg.n_particles,

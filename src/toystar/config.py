@@ -8,6 +8,7 @@ wrong types, NaN or inf and out-of-range values are refused with a
 
 import copy
 import difflib
+import json
 import math
 import re
 import tomllib
@@ -756,14 +757,45 @@ def parse_config(data: dict, source: str = "run file", base=None, read_files=Tru
         raise ConfigError(_format_validation(err, data, source)) from None
 
 
-def load_config(path) -> RunConfig:
-    """Read and validate a TOML run file."""
+def load_config(path, overrides=None) -> RunConfig:
+    """Read and validate a TOML run file; ``overrides`` (a dict of run-file
+    keys, ``body[i].key`` for one body's, to values) replace its keys first,
+    as ``toystar run --set`` does, and messages name them."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as err:
         raise ConfigError(f"{path}: cannot read run file ({err.strerror})") from None
-    return loads_config(text, str(path), base=path.parent)
+    if not overrides:
+        return loads_config(text, str(path), base=path.parent)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: malformed TOML: {err}") from None
+    for key, value in overrides.items():
+        set_key(data, key, value)
+    label = ", ".join(f"{k} = {json.dumps(v)}" for k, v in overrides.items())
+    return parse_config(data, f"{path} with {label}", base=path.parent)
+
+
+_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
+
+
+def parse_setting(text: str):
+    """``KEY=VALUE`` (of ``toystar run --set``) as (key, value): VALUE is a
+    TOML value (``1.5``, ``"adaptive"``, ``true``, ``[1.0, 0.0]``), or a
+    bare word, read as a string (``kernel=quintic``)."""
+    key, sep, raw = (part.strip() for part in text.partition("="))
+    if not sep or not key or not raw:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. n=1.5, kernel=quintic or body[0].velocity=[1, 0]")
+    try:
+        return key, tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if _BARE_WORD.match(raw):
+            return key, raw
+        raise ConfigError(
+            f'--set {key}={raw}: not a TOML value (a number, a word or "text", true or false, a list [a, b])'
+        ) from None
 
 
 def loads_config(text: str, source: str = "run file", base=None, read_files=True) -> RunConfig:
