@@ -271,6 +271,8 @@ def test_the_pair_cache_default_is_the_traversals():
         ('smoothing_length="adaptive"', "smoothing_length", "adaptive"),
         ("balsara=true", "balsara", True),
         ("body[1].velocity=[-1, 0.5]", "body[1].velocity", [-1, 0.5]),
+        ("kernel=[cubic, quintic]", "kernel", ["cubic", "quintic"]),
+        ('eos=[adiabatic, "polytropic"]', "eos", ["adiabatic", "polytropic"]),
     ],
 )
 def test_set_options_read_toml_values_or_bare_words(text, key, value):
@@ -283,7 +285,8 @@ def test_set_options_read_toml_values_or_bare_words(text, key, value):
 @pytest.mark.parametrize(
     "text,words",
     [("n", "expected KEY=VALUE"), ("=1", "expected KEY=VALUE"), ("velocity=[1,", "not a TOML value"),
-     ("n=1.5.3", "not a TOML value")],
+     ("n=1.5.3", "not a TOML value"), ("kernel=[cubic, 1.5.3]", "not a TOML value"),
+     ("v=[[1, 0], [a b]]", "not a TOML value")],
 )  # fmt: skip
 def test_malformed_set_options_are_refused(text, words):
     from toystar.config import parse_setting

@@ -128,7 +128,7 @@ def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path
     for axes, combine, words in [
         ({"n": [1.0, -3.0]}, "product", "run 1 (n = -3.0) is invalid: the base RunConfig with n = -3.0: key 'n'"),
         ([("n", [1.0])], "product", "must be a dict"),
-        ({"n": []}, "product", "values must be a non-empty list"),
+        ({"n": []}, "product", "axis 'n' = []: values must be a non-empty list"),
         ({"n": [1.0]}, "outer", 'allowed: "product", "zip"'),
         ({"n": [1.0, 2.0], "k": [0.1]}, "zip", "equal length (n: 2, k: 1)"),
     ]:
@@ -137,6 +137,28 @@ def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path
         assert words in str(err.value)
     with pytest.raises(SweepError, match="workers = 0: must be at least 1"):
         toystar.parameter_sweep(path, tmp_path / "out", workers=0)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--axis", "n=1.5"], "axis 'n' = 1.5: values must be a non-empty list"),
+        (["--axis", "n"], "--axis 'n': expected KEY=VALUE, e.g. n=[1.0, 1.5]"),
+        (["--axis", "n=[1.0, -3.0]"], "run 1 (n = -3.0) is invalid: base.toml with n = -3.0: key 'n'"),
+        (["--axis", "n=[1.0]", "--axis", "k=[0.1, 0.2]", "--zip"], "equal length (n: 1, k: 2)"),
+        (["--zip"], "--zip pairs the values of --axis options"),
+    ],
+)
+def test_axes_on_the_command_line_are_validated_before_anything_runs(tmp_path, args, words):
+    from click.testing import CliRunner
+
+    from toystar.cli import main
+
+    path = write(tmp_path)
+    base = path if "--axis" not in args else tmp_path / "base.toml"
+    res = CliRunner().invoke(main, ["sweep", str(base), *args, "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and words in res.output
     assert not (tmp_path / "out").exists()
 
 
@@ -228,6 +250,15 @@ def test_rerun_skips_finished_runs_and_continues_unfinished_ones(local_sweep, tm
     statuses = [r["status"] for r in table(out)]
     assert statuses.count("done (earlier)") == 3 and statuses[1] == "done (continued)"
     assert [r["status"] for r in rows] == statuses and [r["name"] for r in rows] == [r["name"] for r in table(out)]
+    # and through the CLI, the axes as --axis options on the base run file: the same runs, all finished
+    axes = ["--axis", "n=[1.0, 1.5]", "--axis", "body[0].mass=[1.0, 2.0]"]
+    res = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "sweep", str(folder / "base.toml"), *axes, "--out", str(out),
+         "--workers", "2", "--quiet"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert [r["status"] for r in table(out)] == ["done (earlier)"] * 4
     after = final_arrays(victim)
     assert all(np.array_equal(after[k], reference[k]) for k in reference)
 

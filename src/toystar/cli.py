@@ -40,11 +40,11 @@ def _guarded(fn):
     return wrapper
 
 
-def _settings(settings):
-    """The ``--set KEY=VALUE`` options as a dict of overrides (a key given twice: the last)."""
+def _settings(settings, option="--set"):
+    """The ``--set KEY=VALUE`` (or ``--axis``) options as a dict (a key given twice: the last)."""
     from .config import parse_setting
 
-    return dict(parse_setting(text) for text in settings)
+    return dict(parse_setting(text, option) for text in settings)
 
 
 def _count(n, noun):
@@ -363,19 +363,34 @@ def report(folder):
 @click.option("--workers", type=int, default=None, help="Worker processes of a local cluster (default: the cores).")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Run on this dask scheduler instead.")
 @click.option("--overwrite", is_flag=True, help="Start afresh (default: skip finished runs, continue the others).")
+@click.option(
+    "--axis", "axes", multiple=True, metavar="KEY=[V1, V2, ...]",
+    help="With a run file for SWEEP_FILE: sweep this key over these values (repeatable).",
+)  # fmt: skip
+@click.option("--zip", "zipped", is_flag=True, help="With --axis: pair the axes' values (default: every combination).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 @_guarded
-def sweep(sweep_file, out, workers, scheduler, overwrite, quiet):
-    """Run every combination of a sweep file's axes on dask.distributed."""
-    from .sweep import finished, load_sweep, run_sweep
+def sweep(sweep_file, out, workers, scheduler, overwrite, axes, zipped, quiet):
+    """Run every combination of a sweep file's axes on dask.distributed.
+
+    With --axis KEY=[V1, V2, ...], SWEEP_FILE is instead the base run file and
+    the axes are given here: toystar sweep star.toml --axis n=[1.0, 1.5] --out DIR."""
+    from .sweep import finished, load_sweep, run_sweep, sweep_of
 
     if workers is not None and scheduler is not None:
         _fail("give --workers (a local cluster) or --scheduler ADDRESS (an existing one), not both")
     if workers is not None and workers < 1:
         _fail(f"--workers {workers}: must be at least 1")
-    load_sweep(sweep_file)  # every combination validated before a cluster starts
+    if zipped and not axes:
+        _fail('--zip pairs the values of --axis options; a sweep file says combine = "zip" itself')
+    # every combination validated before a cluster starts
+    plan = (
+        sweep_of(sweep_file, _settings(axes, "--axis"), "zip" if zipped else "product")
+        if axes
+        else load_sweep(sweep_file)
+    )
     try:
-        rows, _ = run_sweep(sweep_file, out, workers, scheduler, overwrite, progress=not quiet, echo=click.echo)
+        rows, _ = run_sweep(plan, out, workers, scheduler, overwrite, progress=not quiet, echo=click.echo)
     except KeyboardInterrupt:
         sys.exit(130)
     failed = [r["name"] for r in rows if not finished(r)]

@@ -781,21 +781,36 @@ def load_config(path, overrides=None) -> RunConfig:
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
 
 
-def parse_setting(text: str):
-    """``KEY=VALUE`` (of ``toystar run --set``) as (key, value): VALUE is a
-    TOML value (``1.5``, ``"adaptive"``, ``true``, ``[1.0, 0.0]``), or a
-    bare word, read as a string (``kernel=quintic``)."""
+def parse_setting(text: str, option="--set"):
+    """``KEY=VALUE`` (of ``toystar run --set``; ``option`` names it in
+    messages) as (key, value): VALUE is a TOML value (``1.5``,
+    ``"adaptive"``, ``true``, ``[1.0, 0.0]``), or a bare word, read as a
+    string (``kernel=quintic``)."""
     key, sep, raw = (part.strip() for part in text.partition("="))
     if not sep or not key or not raw:
-        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. n=1.5, kernel=quintic or body[0].velocity=[1, 0]")
-    try:
-        return key, tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        if _BARE_WORD.match(raw):
-            return key, raw
+        example = "n=[1.0, 1.5]" if option == "--axis" else "n=1.5, kernel=quintic or body[0].velocity=[1, 0]"
+        raise ConfigError(f"{option} {text!r}: expected KEY=VALUE, e.g. {example}")
+    value = _setting_value(raw)
+    if value is None:
         raise ConfigError(
-            f'--set {key}={raw}: not a TOML value (a number, a word or "text", true or false, a list [a, b])'
-        ) from None
+            f'{option} {key}={raw}: not a TOML value (a number, a word or "text", true or false, a list [a, b])'
+        )
+    return key, value
+
+
+def _setting_value(raw):
+    """A TOML value, a bare word (a string), or a flat list of either (``[cubic, quintic]``); None if none."""
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        pass
+    if _BARE_WORD.match(raw):
+        return raw
+    inner = raw[1:-1].strip() if raw.startswith("[") and raw.endswith("]") else None
+    if inner and "[" not in inner and "]" not in inner:
+        items = [_setting_value(item.strip()) for item in inner.split(",")]
+        return None if any(item is None for item in items) else items
+    return None
 
 
 def loads_config(text: str, source: str = "run file", base=None, read_files=True) -> RunConfig:

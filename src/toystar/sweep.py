@@ -158,6 +158,9 @@ def sweep_of(base, axes, combine="product") -> Sweep:
 
     if not isinstance(axes, dict):
         raise SweepError(f"axes = {axes!r}: must be a dict {{key: [values]}}")
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"axis {key!r} = {values!r}: values must be a non-empty list [v1, v2, ...]")
     if isinstance(base, RunConfig):
         data = base._source if base._source is not None else base.to_dict()
         return make_sweep(data, "the base RunConfig", base._base, list(axes.items()), combine)
