@@ -194,6 +194,9 @@ def test_cli_export(star, tmp_path):
     assert res.exit_code == 2 and "fits" in res.output
     res = CliRunner().invoke(main, ["export", str(tmp_path / "missing.h5"), "--to", "csv"])
     assert res.exit_code == 2 and "no such file" in res.output
+    # a folder that does not exist: the file asked for is named (not its temporary name)
+    res = CliRunner().invoke(main, ["export", str(snap_path), "--to", "csv", "--out", str(tmp_path / "no" / "x.csv")])
+    assert res.exit_code == 2 and f"{tmp_path / 'no' / 'x.csv'}: No such file or directory" in res.output
 
 
 def test_cli_takes_a_run_folder_for_its_last_complete_snapshot(star, tmp_path):

@@ -189,7 +189,9 @@ def test_cli_render_writes_png_and_grid(tmp_path, rng):
         (["--slice", "q=1"], "AXIS one of x, y, z"),
         (["--slice", "z=abc"], "not a number"),
         (["--project", "--field", "temperature"], "allowed: rho"),
-        (["--project", "--resolution", "0"], "positive"),
+        (["--project", "--resolution", "0"], "resolution 0: must be a number of pixels from 1 to 16384"),
+        (["--project", "--resolution", "100000"], "resolution 100000: must be a number of pixels from 1 to 16384"),
+        (["--project", "--vmin", "5", "--vmax", "1"], "--vmin 5 --vmax 1: the bottom of the colour scale"),
         (["--project", "--cmap", "nope"], "colour map"),
     ):
         res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "x.png"), *args])

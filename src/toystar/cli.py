@@ -229,6 +229,8 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
 
     if cmap not in plt.colormaps():
         _fail(f"--cmap {cmap!r} is not a matplotlib colour map (e.g. magma, viridis, inferno)")
+    if vmin is not None and vmax is not None and not vmin < vmax:
+        _fail(f"--vmin {vmin:g} --vmax {vmax:g}: the bottom of the colour scale must be below its top")
     s = _read_snapshot(snapshot)
     try:
         r = render_field(s, field, resolution, extent, project=project, slice=plane, normalise=normalise)

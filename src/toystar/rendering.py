@@ -421,6 +421,11 @@ def scatter(px, py, w, h, table, radius, power, extent, shape, q2=None, conserve
 
 
 # ---- the user-facing render ----------------------------------------------------
+#: the largest ``resolution`` of :func:`render`: a 16384^2 grid of doubles
+#: and its weights take some 4 GB, the most a laptop should be asked for
+MAX_RESOLUTION = 16384
+
+
 def _grid_shape(extent, resolution, profile=False):
     """Square pixels: ``resolution`` along the longer side; the extent grows
     to a whole number of pixels about its centre."""
@@ -480,8 +485,10 @@ def render(
     snap = getattr(snap, "raw", snap)  # a toystar.Snapshot or the file-level record
     if field not in FIELDS:
         raise ValueError(f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}")
-    if int(resolution) < 1:
-        raise ValueError(f"resolution {resolution!r}: must be a positive number of pixels")
+    if not 1 <= int(resolution) <= MAX_RESOLUTION:
+        raise ValueError(
+            f"resolution {resolution!r}: must be a number of pixels from 1 to {MAX_RESOLUTION} (along the longer side)"
+        )
     fdef = FIELDS[field]
     dim = snap.dim
     kern, radius = _kernel_of(snap)

@@ -45,9 +45,9 @@ def atomic_write_text(path, text):
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except OSError:
+    except OSError as err:
         tmp.unlink(missing_ok=True)
-        raise
+        raise OSError(err.errno, err.strerror, str(path)) from None  # (the file asked for, not the temporary one)
 
 
 def snapshot_paths(folder):
