@@ -25,6 +25,17 @@ def test_cell_grid_is_capped_for_far_flung_particles(rng):
     np.testing.assert_array_equal(cells.neighbour_counts(pos, 0.1, 2), brute.neighbour_counts(pos, 0.1, 2))
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_cell_grid_of_positions_near_the_float_range_has_few_cells(dim, rng):
+    # a blow-up's positions (1e300 apart, or an extent past the float range): a grid
+    # of at most max_cells cells, not an int64 overflow
+    pos = np.zeros((50, 3))
+    pos[:, :dim] = rng.uniform(-1, 1, (50, dim)) * 1e300
+    pos[0, :dim] = 1.7e308
+    perm, start, lo, nc, cs = cells.sort_by_cell(pos, dim, 0.1, 800)
+    assert nc.prod() <= 800 and start[-1] == 50 and sorted(perm.tolist()) == list(range(50))
+
+
 def test_sort_is_stable_and_groups_cells(rng):
     pos = np.zeros((300, 3))
     pos[:, :2] = rng.uniform(0, 1, (300, 2))

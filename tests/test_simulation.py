@@ -191,7 +191,12 @@ def test_breathing_ode_linearises_to_omega(dim, n):
 
 @pytest.mark.parametrize(
     "over,term",
-    [({"damping": 1e9, "dt": 0.02}, "damping (2 / eps)"), ({"gravity": 1e6, "dt": 0.02}, "gravity (0.5 / sqrt(g))")],
+    [
+        ({"damping": 1e9, "dt": 0.02}, "damping (2 / eps)"),
+        ({"gravity": 1e6, "dt": 0.02}, "gravity (0.5 / sqrt(g))"),
+        # flung 1e297 out in one step: the cell grid's counts must not overflow before the check
+        ({"gravity": 1e300, "dt": 0.04}, "gravity (0.5 / sqrt(g))"),
+    ],
 )
 def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
     # explicit damping amplifies once eps dt > 2, the linear gravity once

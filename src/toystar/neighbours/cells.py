@@ -145,7 +145,7 @@ def grid(pos, dim, cell_size, max_cells, bounds=None):
     for a in range(3 - dim, 3):
         c = (a + dim) % 3  # the component on grid axis a (see axes)
         lo_a, hi_a = bounds[c], bounds[3 + c]
-        if math.isfinite(lo_a) and math.isfinite(hi_a):
+        if math.isfinite(lo_a) and math.isfinite(hi_a) and math.isfinite(hi_a - lo_a):
             lo[a] = lo_a
             ext[a] = hi_a - lo_a
         # else: non-finite positions (a blow-up the driver reports after the
@@ -157,11 +157,17 @@ def grid(pos, dim, cell_size, max_cells, bounds=None):
     while True:
         total = 1.0
         for a in range(3 - dim, 3):
+            side = cs if a < 2 else cs / sub
+            if ext[a] / max_cells > side:  # (positions flung far in one step: no count past int64's range)
+                cs *= 1.01 * (ext[a] / max_cells) / side
+                total = math.inf
+                break
             nc[a] = int(ext[a] / cs) + 1 if a < 2 else int(ext[a] / cs * sub) + 1
             total *= float(nc[a])
         if total <= max_cells:
             return lo, nc, cs
-        cs *= 1.01 * (total / max_cells) ** (1.0 / dim)
+        if math.isfinite(total):
+            cs *= 1.01 * (total / max_cells) ** (1.0 / dim)
 
 
 @inline
