@@ -66,6 +66,13 @@ CATALOGUE = [
     ),
     (
         _with(
+            "t_end = 1.0\noutput_interval = 1e-9\nsmoothing_length = 0.1",
+            replace={"dt = 0.04": 'dt = "courant"', "steps = 20\noutput_every = 5\n": ""},
+        ),
+        ["'output_interval' = 1e-09", "gives 1e+09 snapshots to t_end = 1; at most 100000"],
+    ),
+    (
+        _with(
             "t_end = 1.0\noutput_interval = 0.5",
             replace={"dt = 0.04": 'dt = "courant"', "steps = 20\noutput_every = 5\n": ""},
         ),
@@ -80,6 +87,10 @@ CATALOGUE = [
     (_with(replace={"steps = 20": "steps = 2.5"}), ["'steps'", "2.5", "integer"]),
     (_with(replace={"output_every = 5": "output_every = 50"}), ["'output_every'", "50", "<= steps (20)"]),
     (_with(replace={"output_every = 5": "output_every = -1"}), ["'output_every'", "-1"]),
+    (
+        _with(replace={"steps = 20\noutput_every = 5": "steps = 1000000000\noutput_every = 1"}),
+        ["'output_every' = 1", "gives 1e+09 snapshots of 1000000000 steps; at most 100000"],
+    ),
     (_with("k = 0"), ["'k'", "0", "greater than or equal to 1e-100"]),
     (_with("k = -1.0"), ["'k'", "-1.0"]),
     (_with("n = 0"), ["'n'", "0", "greater than or equal to 0.1"]),

@@ -142,8 +142,8 @@ class RunConfig(BaseModel):
     output_every: Annotated[int, Field(gt=0)] = Field(
         10,
         description=(
-            "steps between snapshots (at most `steps`; when not given, 10 or `steps` if fewer); the last step is "
-            "always written"
+            "steps between snapshots (at most `steps`; when not given, 10 or `steps` if fewer; at most 100000 "
+            "snapshots in all); the last step is always written"
         ),
     )
     courant: Annotated[float, Field(gt=0, le=1)] = Field(
@@ -156,7 +156,10 @@ class RunConfig(BaseModel):
     )
     output_interval: Positive | None = Field(
         None,
-        description=("time between snapshots; steps are shortened so outputs land exactly on its multiples"),
+        description=(
+            "time between snapshots (at most 100000 to `t_end`); steps are shortened so outputs land exactly on "
+            "its multiples"
+        ),
     )
     seed: Annotated[int, Field(ge=0)] = Field(
         42,
@@ -399,6 +402,12 @@ class RunConfig(BaseModel):
                     raise _KeyError(key, getattr(self, key), 'is for a fixed dt; with dt = "courant" use t_end')
             if self.output_interval > self.t_end:
                 raise _KeyError("output_interval", self.output_interval, f"must be <= t_end ({self.t_end:g})")
+            if self.t_end / self.output_interval > MAX_SNAPSHOTS:
+                raise _KeyError(
+                    "output_interval", self.output_interval,
+                    f"gives {self.t_end / self.output_interval:.3g} snapshots to t_end = {self.t_end:g}; "
+                    f"at most {MAX_SNAPSHOTS} (a larger output_interval)",
+                )  # fmt: skip
             if self.smoothing_length == "report":
                 raise _KeyError(
                     "smoothing_length", "report", 'eq. (16) needs a numeric dt; give a number with dt = "courant"'
@@ -411,6 +420,12 @@ class RunConfig(BaseModel):
                 self.output_every = self.steps  # the default, for a run shorter than it
             if self.output_every > self.steps:
                 raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
+            if self.steps / self.output_every > MAX_SNAPSHOTS:
+                raise _KeyError(
+                    "output_every", self.output_every,
+                    f"gives {self.steps / self.output_every:.3g} snapshots of {self.steps} steps; "
+                    f"at most {MAX_SNAPSHOTS} (a larger output_every)",
+                )  # fmt: skip
         for i, b in enumerate(self.body):
             if b.shape == "box":
                 for key in ("lower", "upper"):
@@ -631,6 +646,11 @@ class RunConfig(BaseModel):
             del data["body"]
         return data
 
+
+#: the most snapshots a run may write (steps / output_every, t_end /
+#: output_interval): beyond, a run is a folder of a million files, which
+#: is a slip of the run file rather than a plan
+MAX_SNAPSHOTS = 100_000
 
 #: allowed h in mean interparticle spacings of each body: below, particles
 #: have no neighbours and the density is a sum of spikes; above, every
