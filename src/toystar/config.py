@@ -786,16 +786,22 @@ def load_config(path, overrides=None) -> RunConfig:
         text = path.read_text()
     except OSError as err:
         raise ConfigError(f"{path}: cannot read run file ({err.strerror})") from None
-    if not overrides:
-        return loads_config(text, str(path), base=path.parent)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: malformed TOML: {err}") from None
+    return loads_config(text, str(path), base=path.parent, overrides=overrides)
+
+
+def with_overrides(data: dict, overrides: dict, source: str = "run file", base=None) -> RunConfig:
+    """The run-file dictionary ``data`` (left unchanged) with ``overrides``
+    ({key: value}, :func:`set_key`'s keys) set, validated; messages name
+    the source and the overrides: "star.toml with n = 1.5: ..."."""
+    data = copy.deepcopy(data)
     for key, value in overrides.items():
         set_key(data, key, value)
-    label = ", ".join(f"{k} = {json.dumps(v)}" for k, v in overrides.items())
-    return parse_config(data, f"{path} with {label}", base=path.parent)
+    return parse_config(data, f"{source} with {overrides_label(overrides)}" if overrides else source, base=base)
+
+
+def overrides_label(overrides: dict) -> str:
+    """``n = 1.5, body[0].velocity = [1, 0]``: overrides as messages name them."""
+    return ", ".join(f"{k} = {json.dumps(v)}" for k, v in overrides.items())
 
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
@@ -833,12 +839,15 @@ def _setting_value(raw):
     return None
 
 
-def loads_config(text: str, source: str = "run file", base=None, read_files=True) -> RunConfig:
-    """Parse and validate TOML text; malformed TOML reports line and column."""
+def loads_config(text: str, source: str = "run file", base=None, read_files=True, overrides=None) -> RunConfig:
+    """Parse and validate TOML text; malformed TOML reports line and column.
+    ``overrides``: keys set first (:func:`with_overrides`)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{source}: malformed TOML: {err}") from None
+    if overrides:
+        return with_overrides(data, overrides, source, base)
     return parse_config(data, source, base, read_files)
 
 

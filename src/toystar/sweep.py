@@ -41,7 +41,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .config import ConfigError, dumps_config, parse_config, set_key
+from .config import ConfigError, dumps_config, overrides_label, with_overrides
 
 
 class SweepError(ConfigError):
@@ -137,14 +137,10 @@ def make_sweep(base_data, base_name, base_dir, axes, combine="product", path="sw
     sweep = Sweep(path, base, combine, list(axes))
     for index, combo in enumerate(combos):
         values = dict(zip(keys, combo, strict=True))
-        data = json.loads(json.dumps(base_data))  # a deep copy of plain TOML data
-        label = ", ".join(f"{k} = {json.dumps(v)}" for k, v in values.items())
         try:
-            for k, v in values.items():
-                set_key(data, k, v)
-            cfg = parse_config(data, f"{base_name} with {label}", base=base_dir)
+            cfg = with_overrides(base_data, values, base_name, base_dir)
         except ConfigError as err:
-            raise SweepError(f"{path}: run {index} ({label}) is invalid: {err}") from None
+            raise SweepError(f"{path}: run {index} ({overrides_label(values)}) is invalid: {err}") from None
         sweep.runs.append((run_name(index, values), values, cfg))
     return sweep
 
