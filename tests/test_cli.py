@@ -1,6 +1,7 @@
 """The command line: help, version, run, info, plot, study, bench."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -305,6 +306,13 @@ def test_run_with_set_options_records_the_run_as_it_ran(tmp_path):
     assert res.exit_code == 0, res.output
     ran = load_config(out / "run.toml")
     assert ran.steps == 4 and ran.n == 1.5 and read_snapshot(snapshot_paths(out)[-1]).step == 4
+    # the closing line reports the total energy's change, as diagnostics.csv has it
+    rows = read_diagnostics(out)
+    e0, e1 = rows[0]["total"], rows[-1]["total"]
+    m = re.search(r"total energy (\S+) to (\S+) \((\S+) relative\)", res.stdout)
+    assert m is not None, res.stdout
+    assert float(m[1]) == pytest.approx(e0, rel=1e-6) and float(m[2]) == pytest.approx(e1, rel=1e-6)
+    assert float(m[3]) == pytest.approx((e1 - e0) / abs(e0), rel=1e-2) and e1 != e0
     res = CliRunner().invoke(main, ["show-config", str(run_file), "--set", "kernel=quintic"])
     assert res.exit_code == 0 and 'kernel = "quintic"' in res.stdout
     res = CliRunner().invoke(main, ["run", str(run_file), "--out", str(tmp_path / "bad"), "--set", "n=-1"])

@@ -128,7 +128,19 @@ def run(run_file, out, restart, overwrite, steps, t_end, settings, no_figures, q
         took = f"{took}, now at step {sim.step_number}, t = {sim.time:.6g}"
         if result["steps"] == 0:
             took = f"the run was complete already (step {sim.step_number}, t = {sim.time:.6g}); no steps taken"
-    click.echo(f"toystar: {_count(sim.p.n, 'particle')}, {took} -> {folder}")
+    click.echo(f"toystar: {_count(sim.p.n, 'particle')}, {took}{_energy_note(folder)} -> {folder}")
+
+
+def _energy_note(folder):
+    """ "; total energy E0 to E1 (d relative)": the run's diagnostics, first and last rows."""
+    from .io.output import read_diagnostics
+
+    rows = read_diagnostics(folder)
+    if len(rows) < 2:
+        return ""
+    e0, e1 = rows[0]["total"], rows[-1]["total"]
+    change = f" ({(e1 - e0) / abs(e0):+.2e} relative)" if e0 else ""
+    return f"; total energy {e0:.7g} to {e1:.7g}{change}"
 
 
 @main.command()
