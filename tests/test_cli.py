@@ -292,7 +292,7 @@ def test_one_particle_for_one_step_is_said_in_the_singular(tmp_path):
     assert res.exit_code == 0 and "toystar: 1 particle, 1 step in " in res.stdout, res.output
 
 
-def test_run_with_set_options_records_the_run_as_it_ran(tmp_path):
+def test_run_with_set_options_records_the_run_as_it_ran(tmp_path, monkeypatch):
     from click.testing import CliRunner
 
     from toystar.cli import main
@@ -320,3 +320,12 @@ def test_run_with_set_options_records_the_run_as_it_ran(tmp_path):
     assert not (tmp_path / "bad").exists()
     res = CliRunner().invoke(main, ["run", "--restart", str(out), "--set", "n=2"])
     assert res.exit_code == 2 and "takes no RUN_FILE, --out or --set" in res.output
+    # a file on the command line is relative to the working directory, not to the run file's folder
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "star.toml").write_text("dim = 2\nsteps = 20\n")  # (the particles come from the file)
+    snap = snapshot_paths(out)[-1]
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(
+        main, ["show-config", "sub/star.toml", "--set", f"initial_conditions={snap.relative_to(tmp_path)}"]
+    )
+    assert res.exit_code == 0 and f'initial_conditions = "{snap.resolve()}"' in res.stdout, res.output

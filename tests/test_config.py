@@ -283,6 +283,8 @@ def test_the_pair_cache_default_is_the_traversals():
         ("balsara=true", "balsara", True),
         ("body[1].velocity=[-1, 0.5]", "body[1].velocity", [-1, 0.5]),
         ("kernel=[cubic, quintic]", "kernel", ["cubic", "quintic"]),
+        ("initial_conditions=runs/a/snapshots/snap_0004.h5", "initial_conditions", "runs/a/snapshots/snap_0004.h5"),
+        ("initial_conditions=../ic.h5", "initial_conditions", "../ic.h5"),
         ('eos=[adiabatic, "polytropic"]', "eos", ["adiabatic", "polytropic"]),
     ],
 )

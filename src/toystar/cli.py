@@ -41,10 +41,20 @@ def _guarded(fn):
 
 
 def _settings(settings, option="--set"):
-    """The ``--set KEY=VALUE`` (or ``--axis``) options as a dict (a key given twice: the last)."""
+    """The ``--set KEY=VALUE`` (or ``--axis``) options as a dict (a key given
+    twice: the last). A file given on the command line (initial_conditions)
+    is relative to the working directory, not to the run file."""
     from .config import parse_setting
 
-    return dict(parse_setting(text, option) for text in settings)
+    out = dict(parse_setting(text, option) for text in settings)
+    if "initial_conditions" in out:
+        ic = out["initial_conditions"]
+        out["initial_conditions"] = [_cwd_path(v) for v in ic] if isinstance(ic, list) else _cwd_path(ic)
+    return out
+
+
+def _cwd_path(value):
+    return str(Path(value).expanduser().resolve()) if isinstance(value, str) else value
 
 
 def _count(n, noun):

@@ -804,7 +804,7 @@ def overrides_label(overrides: dict) -> str:
     return ", ".join(f"{k} = {json.dumps(v)}" for k, v in overrides.items())
 
 
-_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
+_BARE_WORD = re.compile(r"^[A-Za-z_.~/][A-Za-z0-9_.~/+-]*$")  # a word or a path
 
 
 def parse_setting(text: str, option="--set"):
