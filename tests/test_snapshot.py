@@ -89,6 +89,46 @@ def test_round_trip_is_bit_exact(run_folder):
         np.testing.assert_allclose(f["PartType0/Coordinates"][...] + f["Toystar"].attrs["Shift"], p.pos, atol=1e-14)
 
 
+def _contents(path):
+    """Every object of an HDF5 file: attributes, data, type, shape, layout."""
+    out = {}
+    with h5py.File(path, "r") as f:
+
+        def visit(name, obj):
+            attrs = sorted((k, np.asarray(a).tobytes(), np.asarray(a).dtype.str) for k, a in obj.attrs.items())
+            data = (obj[...].tobytes(), obj.dtype.str, obj.shape, obj.chunks) if isinstance(obj, h5py.Dataset) else None
+            out[name] = (attrs, data)
+
+        f.visititems(visit)
+    return out
+
+
+def test_a_snapshot_copied_from_the_runs_layout_equals_one_written_afresh(run_folder, tmp_path):
+    # write_snapshot copies one in-memory layout for all the snapshots of a run
+    # (toystar.io.snapshot._layout); what changes between them (Time, Step,
+    # BoxSize, Shift, the data) is set on each copy
+    from toystar.io import snapshot as S
+
+    folder, sim = run_folder
+    p = sim.p
+    args = {"dim": 2, "config_toml": "dim = 2\n", "kernel_name": "cubic", "support": 2.0, "gamma_k": 1.778002,
+            "adiabatic_index": 2.0}  # fmt: skip
+    S.write_snapshot(tmp_path / "a1.h5", p, 0.25, 7, **args)  # the layout of this state
+    other = Particles.create(p.pos[:5] * 3.0, p.vel[:5], p.mass[:5], p.h[:5], p.body[:5])
+    other.rho, other.pressure = np.ones(5), np.ones(5)
+    S.write_snapshot(tmp_path / "b.h5", other, 1.0, 1, **args)  # another layout
+    S.write_snapshot(tmp_path / "a2.h5", p, 0.5, 9, **args)  # a fresh layout of the first state
+    S.write_snapshot(tmp_path / "a3.h5", p, 0.25, 7, **args)  # from the cached layout
+    assert _contents(tmp_path / "a3.h5") == _contents(tmp_path / "a1.h5")
+    for name, time, step, q in (("a2.h5", 0.5, 9, p), ("b.h5", 1.0, 1, other)):
+        snap = read_snapshot(tmp_path / name)
+        assert snap.time == time and snap.step == step and snap.pos.shape == (q.n, 3)
+        np.testing.assert_allclose(snap.pos, q.pos, atol=1e-13)
+        with h5py.File(tmp_path / name) as f:
+            c, box = f["PartType0/Coordinates"][...], f["Header"].attrs["BoxSize"]
+            assert (c[:, :2] >= 0).all() and (c[:, :2] < box[:2]).all()
+
+
 @settings(max_examples=25, deadline=None)
 @given(n=st.integers(1, 50), dim=st.integers(1, 3), seed=st.integers(0, 2**31), time=st.floats(0, 1e6))
 def test_round_trip_property(tmp_path_factory, n, dim, seed, time):

@@ -184,66 +184,110 @@ def write_snapshot(
 
 
 def _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index, scheme):
-    """The HDF5 layout of FORMAT.md, written to ``tmp``, flushed and fsynced."""
+    """The HDF5 layout of FORMAT.md, written to ``tmp``, flushed and fsynced:
+    the run's layout (:func:`_layout`) copied in, then the particles' data
+    and the attributes that change from snapshot to snapshot."""
+    key = (n, dim, tuple((k, v.dtype.str, v.shape) for k, v in data.items()), config_toml, kernel_name,
+           adiabatic_index, scheme)  # fmt: skip
+    layout = _layout(key, lambda f: _skeleton(f, data, n, dim, config_toml, kernel_name, adiabatic_index, scheme))
     with h5py.File(tmp, "w") as f:
-        npart = np.array([n, 0, 0, 0, 0, 0], dtype=np.int64)
-        _set_attrs(
-            f.create_group("Header"),
-            [
-                ("BoxSize", box),
-                ("Dimension", _a(dim, np.int32)),
-                ("Time", _a(time)),
-                ("Redshift", _a(0.0)),
-                ("Scale-factor", _a(1.0)),
-                ("NumPart_ThisFile", npart),
-                ("NumPart_Total", npart.astype(np.uint32)),
-                ("NumPart_Total_HighWord", np.zeros(6, dtype=np.uint32)),
-                ("MassTable", np.zeros(6)),
-                ("NumFilesPerSnapshot", _a(1, np.int32)),
-                ("Flag_DoublePrecision", _a(1, np.int32)),
-                ("Code", _b("SWIFT")),
-            ],
-        )
-        for group in ("Units", "InternalCodeUnits"):
-            _set_attrs(f.create_group(group), [(name, _a(1.0)) for name in UNIT_NAMES])
-        f.create_group("Cosmology").attrs["Cosmological run"] = _a(0, np.int32)
-        pol = f.create_group("Policy").attrs
-        pol["cosmological integration"] = 0
-        pol["hydro"] = 1
-        pol["self gravity"] = 0
-        f.create_group("Parameters").attrs["InitialConditions:periodic"] = _b("0")
-        hs = f.create_group("HydroScheme").attrs
-        hs["Adiabatic index"] = _a(adiabatic_index)
-        hs["Kernel function"] = _b(kernel_name)
-        hs["Dimension"] = _a(dim, np.int32)
-        hs["Scheme"] = _b(scheme)
-        f.create_group("SubgridScheme")
-        f.create_group("Code").attrs["Code"] = _b("SWIFT")
-        ts = f.create_group("Toystar").attrs
-        ts["Version"] = _b(__version__)
-        ts["Step"] = _a(step, np.int64)
-        ts["Shift"] = lo
-        ts["RunConfig"] = _b(config_toml)
-        pt = f.create_group("PartType0")
+        for name in layout:
+            layout.copy(layout[name], f, name)
+        pt = f["PartType0"]
         for name, arr in data.items():
-            e_m, e_l, e_t, desc = FIELDS[name]
-            _set_attrs(
-                pt.create_dataset(name, data=arr),
-                [
-                    ("U_M exponent", _a(float(e_m))),
-                    ("U_L exponent", _a(float(e_l))),
-                    ("U_t exponent", _a(float(e_t))),
-                    ("U_I exponent", _a(0.0)),
-                    ("U_T exponent", _a(0.0)),
-                    ("a-scale exponent", _a(0.0)),
-                    ("h-scale exponent", _a(0.0)),
-                    ("Value stored as physical", _a(1, np.int32)),
-                    ("Property can be converted to comoving", _a(0, np.int32)),
-                    ("Description", _b(desc)),
-                ],
-            )
+            pt[name][...] = arr
+        header = f["Header"].attrs
+        header.modify("BoxSize", np.asarray(box, dtype=np.float64))
+        header.modify("Time", _a(time))
+        ts = f["Toystar"].attrs
+        ts.modify("Step", _a(step, np.int64))
+        ts.modify("Shift", np.asarray(lo, dtype=np.float64))
         f.flush()
         os.fsync(f.id.get_vfd_handle())
+
+
+#: the last layout written: its key and an in-memory HDF5 file holding every
+#: group and attribute of a snapshot of the run, the datasets created but not
+#: written. A snapshot copies its objects (HDF5's object copy, in C) instead
+#: of making ~200 attributes one by one: 6-8 ms a snapshot of 100 particles
+#: instead of 26 (benchmarks/RESULTS.md, session 31); a run writes one
+#: layout for all its snapshots
+_LAYOUT = {"key": None, "file": None, "count": 0}
+
+
+def _layout(key, build):
+    """The in-memory layout file for ``key``, made by ``build(file)`` if it is new."""
+    if _LAYOUT["key"] != key:
+        if _LAYOUT["file"] is not None:
+            _LAYOUT["file"].close()
+            _LAYOUT["key"] = _LAYOUT["file"] = None
+        _LAYOUT["count"] += 1
+        f = h5py.File(f"toystar-layout-{os.getpid()}-{_LAYOUT['count']}", "w", driver="core", backing_store=False)
+        build(f)
+        _LAYOUT["key"], _LAYOUT["file"] = key, f
+    return _LAYOUT["file"]
+
+
+def _skeleton(f, data, n, dim, config_toml, kernel_name, adiabatic_index, scheme):
+    """Every group and attribute of the layout into ``f``, the datasets of
+    ``data`` empty (their shapes and types); BoxSize, Time, Step and Shift
+    zero, as :func:`_write` sets them for each snapshot."""
+    npart = np.array([n, 0, 0, 0, 0, 0], dtype=np.int64)
+    _set_attrs(
+        f.create_group("Header"),
+        [
+            ("BoxSize", np.zeros(3)),
+            ("Dimension", _a(dim, np.int32)),
+            ("Time", _a(0.0)),
+            ("Redshift", _a(0.0)),
+            ("Scale-factor", _a(1.0)),
+            ("NumPart_ThisFile", npart),
+            ("NumPart_Total", npart.astype(np.uint32)),
+            ("NumPart_Total_HighWord", np.zeros(6, dtype=np.uint32)),
+            ("MassTable", np.zeros(6)),
+            ("NumFilesPerSnapshot", _a(1, np.int32)),
+            ("Flag_DoublePrecision", _a(1, np.int32)),
+            ("Code", _b("SWIFT")),
+        ],
+    )
+    for group in ("Units", "InternalCodeUnits"):
+        _set_attrs(f.create_group(group), [(name, _a(1.0)) for name in UNIT_NAMES])
+    f.create_group("Cosmology").attrs["Cosmological run"] = _a(0, np.int32)
+    pol = f.create_group("Policy").attrs
+    pol["cosmological integration"] = 0
+    pol["hydro"] = 1
+    pol["self gravity"] = 0
+    f.create_group("Parameters").attrs["InitialConditions:periodic"] = _b("0")
+    hs = f.create_group("HydroScheme").attrs
+    hs["Adiabatic index"] = _a(adiabatic_index)
+    hs["Kernel function"] = _b(kernel_name)
+    hs["Dimension"] = _a(dim, np.int32)
+    hs["Scheme"] = _b(scheme)
+    f.create_group("SubgridScheme")
+    f.create_group("Code").attrs["Code"] = _b("SWIFT")
+    ts = f.create_group("Toystar").attrs
+    ts["Version"] = _b(__version__)
+    ts["Step"] = _a(0, np.int64)
+    ts["Shift"] = np.zeros(3)
+    ts["RunConfig"] = _b(config_toml)
+    pt = f.create_group("PartType0")
+    for name, arr in data.items():
+        e_m, e_l, e_t, desc = FIELDS[name]
+        _set_attrs(
+            pt.create_dataset(name, shape=arr.shape, dtype=arr.dtype),
+            [
+                ("U_M exponent", _a(float(e_m))),
+                ("U_L exponent", _a(float(e_l))),
+                ("U_t exponent", _a(float(e_t))),
+                ("U_I exponent", _a(0.0)),
+                ("U_T exponent", _a(0.0)),
+                ("a-scale exponent", _a(0.0)),
+                ("h-scale exponent", _a(0.0)),
+                ("Value stored as physical", _a(1, np.int32)),
+                ("Property can be converted to comoving", _a(0, np.int32)),
+                ("Description", _b(desc)),
+            ],
+        )
 
 
 def open_hdf5(path, error=None):
