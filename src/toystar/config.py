@@ -402,12 +402,6 @@ class RunConfig(BaseModel):
                     raise _KeyError(key, getattr(self, key), 'is for a fixed dt; with dt = "courant" use t_end')
             if self.output_interval > self.t_end:
                 raise _KeyError("output_interval", self.output_interval, f"must be <= t_end ({self.t_end:g})")
-            if self.t_end / self.output_interval > MAX_SNAPSHOTS:
-                raise _KeyError(
-                    "output_interval", self.output_interval,
-                    f"gives {self.t_end / self.output_interval:.3g} snapshots to t_end = {self.t_end:g}; "
-                    f"at most {MAX_SNAPSHOTS} (a larger output_interval)",
-                )  # fmt: skip
             if self.smoothing_length == "report":
                 raise _KeyError(
                     "smoothing_length", "report", 'eq. (16) needs a numeric dt; give a number with dt = "courant"'
@@ -420,12 +414,14 @@ class RunConfig(BaseModel):
                 self.output_every = self.steps  # the default, for a run shorter than it
             if self.output_every > self.steps:
                 raise _KeyError("output_every", self.output_every, f"must be <= steps ({self.steps})")
-            if self.steps / self.output_every > MAX_SNAPSHOTS:
-                raise _KeyError(
-                    "output_every", self.output_every,
-                    f"gives {self.steps / self.output_every:.3g} snapshots of {self.steps} steps; "
-                    f"at most {MAX_SNAPSHOTS} (a larger output_every)",
-                )  # fmt: skip
+        if self.timed:
+            key, count, span = "output_interval", self.t_end / self.output_interval, f"to t_end = {self.t_end:g}"
+        else:
+            key, count, span = "output_every", self.steps / self.output_every, f"of {self.steps} steps"
+        if count > MAX_SNAPSHOTS:
+            raise _KeyError(
+                key, getattr(self, key), f"gives {count:.3g} snapshots {span}; at most {MAX_SNAPSHOTS} (a larger {key})"
+            )
         for i, b in enumerate(self.body):
             if b.shape == "box":
                 for key in ("lower", "upper"):
