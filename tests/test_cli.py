@@ -185,7 +185,7 @@ def test_full_disk_gives_a_clear_message_and_keeps_earlier_snapshots(tmp_path, m
     calls = {"n": 0}
 
     def failing_file(path, mode="r", *args, **kwargs):
-        if mode == "w":
+        if mode == "w" and kwargs.get("driver") != "core":  # (files on disk; not the run's in-memory layout)
             calls["n"] += 1
             if calls["n"] > 2:  # the third snapshot finds the disk full
                 raise OSError(errno.ENOSPC, "No space left on device")
