@@ -114,3 +114,26 @@ def test_one_frame_as_png(run2d, tmp_path):
     assert Image.open(out).size == (1280, 720)
     res = CliRunner().invoke(main, ["animate", str(run2d), "--out", str(tmp_path / "g.png"), "--frame", "7"])
     assert res.exit_code == 2 and "frames 0 to 6" in res.output
+
+
+def test_a_damaged_snapshot_is_left_out_and_named(run2d, tmp_path):
+    """A snapshot cut short (a copy interrupted) is left out of the movie,
+    named on stderr, and not touched; a run with none readable is refused."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(run2d, run)
+    paths = snapshot_paths(run)
+    cut = paths[3]
+    cut.write_bytes(cut.read_bytes()[:2000])
+    gif = tmp_path / "p.gif"
+    res = CliRunner().invoke(main, ["animate", str(run), "--out", str(gif), "--size", "320x320"])
+    assert res.exit_code == 0, res.output
+    assert Image.open(gif).n_frames == len(paths) - 1 == 6
+    assert f"left out {cut}" in res.output and "6 frames" in res.output
+    assert cut.stat().st_size == 2000
+    for p in paths:
+        p.write_bytes(b"")
+    res = CliRunner().invoke(main, ["animate", str(run), "--out", str(tmp_path / "q.gif")])
+    assert res.exit_code == 2 and "none of the run's 7 snapshots reads" in res.output, res.output
+    assert not (tmp_path / "q.gif").exists()

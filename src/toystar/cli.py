@@ -360,7 +360,7 @@ def animate(run_dir, out, field, project, plane, log, fps, size, frame):
     try:
         path, frames, rate = write_movie(
             snapshot_paths(run_dir), out, field=field, project=project, plane=plane, log=log, fps=fps, size=(w, h),
-            title=Path(run_dir).name, frame=frame,
+            title=Path(run_dir).name, frame=frame, skipped=lambda err: click.echo(f"toystar: left out {err}", err=True),
         )  # fmt: skip
     except ValueError as err:
         _fail(str(err))

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 
-from ..io.snapshot import read_snapshot  # noqa: E402
+from ..io.snapshot import SnapshotError, read_snapshot  # noqa: E402
 from .maps import colour_norm, draw_render  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
@@ -127,7 +127,7 @@ class _Writer:
 
 def write_movie(
     snapshot_paths, out, field=None, project=None, plane=None, log=False, fps=None, size=(1280, 720),
-    resolution=None, title="", cmap="magma", seconds=6.0, frame=None,
+    resolution=None, title="", cmap="magma", seconds=6.0, frame=None, skipped=None,
 ):  # fmt: skip
     """Write the movie of a run's snapshots to ``out`` (.mp4 or .gif), or
     with ``out`` a .png its frame number ``frame`` alone (default the middle
@@ -137,7 +137,11 @@ def write_movie(
     one body), or a field of :data:`toystar.rendering.FIELDS` rendered with
     the run's kernel (3D: ``project`` axis, default z, or ``plane`` "z=0").
     ``fps``: frames per second (default: the movie lasts about ``seconds``,
-    between 5 and 30 frames per second). Returns (path, frames, fps).
+    between 5 and 30 frames per second). A snapshot that does not read
+    (:class:`~toystar.io.snapshot.SnapshotError`: cut short, damaged) is
+    left out of the movie and its error passed to ``skipped`` (a callable)
+    when given; a run with no readable snapshot is refused. Returns
+    (path, frames, fps).
     """
     from ..rendering import FIELDS, render
 
@@ -149,6 +153,18 @@ def write_movie(
     paths = list(snapshot_paths)
     if not paths:
         raise ValueError("the run has no snapshots to animate")
+    snaps_meta = []  # (positions for the extent)
+    errors = []
+    for p in paths:
+        try:
+            snaps_meta.append(read_snapshot(p))
+        except SnapshotError as err:
+            errors.append(err)
+            if skipped is not None:
+                skipped(err)
+    if not snaps_meta:
+        raise ValueError(f"none of the run's {len(paths)} snapshots reads ({errors[0]})")
+    paths = [s.path for s in snaps_meta]
     draw = paths
     if out.suffix == ".png":
         frame = len(paths) // 2 if frame is None else int(frame)
@@ -158,12 +174,10 @@ def write_movie(
     width, height = (int(v) for v in size)
     if min(width, height) < 16 or width % 2 or height % 2:
         raise ValueError(f"size {size}: needs even width and height of at least 16 pixels")
-    first = read_snapshot(paths[0])
-    dim = first.dim
+    dim = snaps_meta[0].dim
     if dim == 3 and project is None and plane is None:
         project = "z"  # (particles: the view along z)
     axes = _image_axes(dim, project, plane)
-    snaps_meta = [read_snapshot(p) for p in paths]  # (positions for the extent)
     # keep the snapshots in memory when they are small (a study's runs), else re-read them per pass
     cache = {p: s for p, s in zip(paths, snaps_meta, strict=True)} if sum(len(s.mass) for s in snaps_meta) < 2e7 else {}
 
