@@ -281,15 +281,18 @@ def test_adaptive_collision_identical_at_1_and_2_threads_in_separate_processes(t
             np.testing.assert_array_equal(getattr(sa, name), getattr(sb, name))
 
 
-def test_one_particle_for_one_step_is_said_in_the_singular(tmp_path):
+def test_one_step_and_one_particle_are_said_in_the_singular(tmp_path):
     from click.testing import CliRunner
 
-    from toystar.cli import main
+    from toystar.cli import _count, main
 
+    # (two particles: one alone gives arrays numba types as another layout,
+    # and the loops would compile again for it)
     run_file = tmp_path / "one.toml"
-    run_file.write_text("dim = 2\nsteps = 1\n[[body]]\nn_particles = 1\n")
+    run_file.write_text("dim = 2\nsteps = 1\n[[body]]\nn_particles = 2\n")
     res = CliRunner().invoke(main, ["run", str(run_file), "--out", str(tmp_path / "out"), "--quiet", "--no-figures"])
-    assert res.exit_code == 0 and "toystar: 1 particle, 1 step in " in res.stdout, res.output
+    assert res.exit_code == 0 and "toystar: 2 particles, 1 step in " in res.stdout, res.output
+    assert (_count(1, "particle"), _count(0, "step"), _count(3, "step")) == ("1 particle", "0 steps", "3 steps")
 
 
 def test_run_with_set_options_records_the_run_as_it_ran(tmp_path, monkeypatch):

@@ -8,8 +8,9 @@ import pytest
 
 import toystar
 
-# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("interop")
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup);
+# the same as tests/test_movie.py's and tests/test_interop.py's, which compile the same 3D loops
+pytestmark = pytest.mark.xdist_group("interop-movie")
 
 RUN = {
     "dim": 3,

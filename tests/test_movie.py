@@ -10,8 +10,9 @@ from toystar.cli import main
 from toystar.io.output import snapshot_paths
 from toystar.plotting import movie
 
-# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("movie")
+# one worker under pytest-xdist for the module's shared fixture (Makefile: --dist loadgroup);
+# the same as tests/test_movie.py's and tests/test_interop.py's, which compile the same 3D loops
+pytestmark = pytest.mark.xdist_group("interop-movie")
 
 RUN = """
 dim = {dim}
