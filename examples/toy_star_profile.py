@@ -28,7 +28,7 @@ args.out.mkdir(parents=True, exist_ok=True)
 
 cfg = toystar.RunConfig(
     dim=2,
-    kernel="quintic",
+    kernel="cubic",  # "quintic": L1 error 0.0013 against 0.0020 at N = 3000 (it compiles its own loops)
     smoothing_length="adaptive",
     dt="courant",
     t_end=2.0 if args.quick else 6.0,

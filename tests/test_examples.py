@@ -31,7 +31,7 @@ def test_every_example_is_tested():
 def test_toy_star_profile(tmp_path):
     out = run_example("toy_star_profile.py", tmp_path)
     error = float(re.search(r"L1 density error ([\d.]+)", out).group(1))
-    assert error < 0.03  # 400 particles, relaxed for t = 2 (0.016 measured)
+    assert error < 0.03  # 400 particles, relaxed for t = 2 (0.0166 measured; 0.0161 with the quintic)
     assert Image.open(tmp_path / "profile.png").size[0] >= 600
 
 

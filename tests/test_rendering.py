@@ -142,6 +142,7 @@ def _sarracen_frame(s):
     return sarracen, sarracen.SarracenDataFrame(pd.DataFrame(cols), params={})
 
 
+@pytest.mark.xdist_group("api-sweep")  # (tests/test_api.py's worker: sarracen compiles its renderer once a process)
 @pytest.mark.parametrize("dim", [2, 3])
 def test_render_agrees_with_sarracen(dim, rng):
     """sarracen (cubic spline, point sampling, no normalisation) on the same
