@@ -99,7 +99,12 @@ def test_bad_movie_requests_are_refused(run2d, tmp_path):
         (["--out", str(tmp_path / "m.mp4"), "--size", "641x360"], "even"),
         (["--out", str(tmp_path / "m.mp4"), "--render", "colour"], "allowed: rho"),
         (["--out", str(tmp_path / "m.mp4"), "--field", "colour"], "allowed: rho"),  # (render's name for it)
-        (["--out", str(tmp_path / "m.mp4"), "--fps", "0"], "at least 1"),
+        (
+            ["--out", str(tmp_path / "m.mp4"), "--fps", "0"],
+            "fps = 0: frames per second must be from 1 to 120 for an MP4",
+        ),
+        (["--out", str(tmp_path / "m.gif"), "--fps", "60"], "from 1 to 50 for a GIF"),
+        (["--out", str(tmp_path / "m.mp4"), "--fps", "1000000"], "from 1 to 120"),
     ):
         res = CliRunner().invoke(main, ["animate", str(run2d), *args])
         assert res.exit_code == 2 and words in res.output, (args, res.output)
@@ -138,3 +143,24 @@ def test_a_damaged_snapshot_is_left_out_and_named(run2d, tmp_path):
     res = CliRunner().invoke(main, ["animate", str(run), "--out", str(tmp_path / "q.gif")])
     assert res.exit_code == 2 and "none of the run's 7 snapshots reads" in res.output, res.output
     assert not (tmp_path / "q.gif").exists()
+
+
+def test_ffmpeg_says_nothing_on_the_terminal(run2d, tmp_path):
+    """ffmpeg's warnings (two frames at 120 fps: "not enough frames to
+    estimate rate") stay off the user's terminal; toystar's own line stays."""
+    import shutil
+    import subprocess
+    import sys
+
+    run = tmp_path / "run"
+    shutil.copytree(run2d, run)
+    for p in snapshot_paths(run)[2:]:
+        p.unlink()
+    out = tmp_path / "two.mp4"
+    r = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "animate", str(run), "--out", str(out), "--fps", "120"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0 and "2 frames" in r.stdout, r.stderr
+    assert r.stderr == "", r.stderr

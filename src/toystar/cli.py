@@ -340,7 +340,10 @@ def reference(out):
 )  # fmt: skip
 @click.option("--slice", "plane", default=None, metavar="AXIS=VALUE", help="3D: slice through a plane, e.g. z=0.0.")
 @click.option("--log/--linear", "log", default=False, help="Colour scale of a render (default linear).")
-@click.option("--fps", type=int, default=None, help="Frames per second (default: about 6 s of movie, 5-30 fps).")
+@click.option(
+    "--fps", type=int, default=None,
+    help="Frames per second, at most 120 (MP4) or 50 (GIF); default: about 6 s of movie, 5-30 fps.",
+)  # fmt: skip
 @click.option("--size", default="1280x720", show_default=True, help="Frame size WIDTHxHEIGHT in pixels (even).")
 @click.option("--frame", type=int, default=None, help="With --out FILE.png: this frame only (default the middle).")
 @_guarded
@@ -355,8 +358,6 @@ def animate(run_dir, out, field, project, plane, log, fps, size, frame):
         _fail(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
     if not Path(run_dir).is_dir():
         _fail(f"{run_dir}: no such run folder")
-    if fps is not None and fps < 1:
-        _fail(f"--fps {fps}: must be at least 1")
     try:
         path, frames, rate = write_movie(
             snapshot_paths(run_dir), out, field=field, project=project, plane=plane, log=log, fps=fps, size=(w, h),

@@ -21,6 +21,10 @@ from .maps import colour_norm, draw_render  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
 FORMATS = (".mp4", ".gif", ".png")
+#: the most frames per second a movie may have: an MP4's H.264 levels stop
+#: at some 120 fps at 1080p; a GIF's frames last whole hundredths of a
+#: second, and viewers slow those below 0.02 s down to 0.1 s
+MAX_FPS = {".mp4": 120, ".gif": 50, ".png": 120}
 #: pixels of a movie's rendered field along its longer side (more are mapped from these by
 #: nearest pixel): the render is most of a frame's cost
 MAX_RENDER = 640
@@ -85,6 +89,7 @@ class _Writer:
                 quality=7,
                 macro_block_size=8,
                 output_params=["-preset", "veryfast"],
+                ffmpeg_log_level="error",  # (not its warnings, e.g. of a movie of two frames, on the user's terminal)
             )
             self.gen.send(None)
 
@@ -150,6 +155,9 @@ def write_movie(
         raise ValueError(f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}")
     if out.suffix not in FORMATS:
         raise ValueError(f"movie {out}: the file must end in {' or '.join(FORMATS)}")
+    if fps is not None and not 1 <= fps <= MAX_FPS[out.suffix]:
+        kind = {".mp4": "an MP4", ".gif": "a GIF", ".png": "a movie"}[out.suffix]
+        raise ValueError(f"fps = {fps}: frames per second must be from 1 to {MAX_FPS[out.suffix]} for {kind}")
     paths = list(snapshot_paths)
     if not paths:
         raise ValueError("the run has no snapshots to animate")
