@@ -110,6 +110,8 @@ CATALOGUE = [
     (_with('neighbours = "tree"'), ["'neighbours'", "'tree'", "cells", "all_pairs"]),
     (_with('integrator = "rk4"'), ["'integrator'", "'rk4'", "leapfrog"]),
     (_with("gaussian_cutoff = 0"), ["'gaussian_cutoff'", "0"]),
+    (_with("gaussian_cutoff = 0.5"), ["'gaussian_cutoff'", "0.5", "greater than or equal to 2"]),
+    (_with("gaussian_cutoff = 20"), ["'gaussian_cutoff'", "20", "less than or equal to 8"]),
     (_with("seed = -5"), ["'seed'", "-5"]),
     (_with("threads = -1"), ["'threads'", "-1"]),
     (_with(replace={"n_particles = 50": "n_particles = 0"}), ["'body[0].n_particles'", "0", "greater than 0"]),

@@ -237,9 +237,13 @@ class RunConfig(BaseModel):
             "pair; the exact Gaussian, for small N)"
         ),
     )
-    gaussian_cutoff: Annotated[float, Field(gt=0)] = Field(
+    gaussian_cutoff: Annotated[float, Field(ge=2.0, le=8.0)] = Field(
         3.0,
-        description=('radius, in units of h, where the Gaussian is cut with `neighbours = "cells"`'),
+        description=(
+            'radius, in units of h, where the Gaussian is cut with `neighbours = "cells"`, in [2, 8]: a cut '
+            "at 2 h already drops 0.5%, 1.8% and 4.6% of the kernel's unit weight in 1D, 2D and 3D (at 3 h: "
+            "2.2e-5, 1.2e-4, 4.4e-4), and past 8 h the shape is zero (docs/equations.md)"
+        ),
     )
     pair_cache: Annotated[int, Field(ge=0, le=4096)] = Field(
         384,
