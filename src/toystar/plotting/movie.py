@@ -21,9 +21,9 @@ from .maps import colour_norm, draw_render  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
 FORMATS = (".mp4", ".gif", ".png")
-#: the most frames per second a movie may have: an MP4's H.264 levels stop
-#: at some 120 fps at 1080p; a GIF's frames last whole hundredths of a
-#: second, and viewers slow those below 0.02 s down to 0.1 s
+#: the most frames per second a movie may have: 120 keeps a 1080p MP4 within
+#: H.264 level 5.1 (what most players decode); a GIF's frames last whole
+#: hundredths of a second, and viewers slow those below 0.02 s down to 0.1 s
 MAX_FPS = {".mp4": 120, ".gif": 50, ".png": 120}
 #: pixels of a movie's rendered field along its longer side (more are mapped from these by
 #: nearest pixel): the render is most of a frame's cost
@@ -158,6 +158,9 @@ def write_movie(
     if fps is not None and not 1 <= fps <= MAX_FPS[out.suffix]:
         kind = {".mp4": "an MP4", ".gif": "a GIF", ".png": "a movie"}[out.suffix]
         raise ValueError(f"fps = {fps}: frames per second must be from 1 to {MAX_FPS[out.suffix]} for {kind}")
+    width, height = (int(v) for v in size)
+    if min(width, height) < 16 or width % 2 or height % 2:
+        raise ValueError(f"size {size}: needs even width and height of at least 16 pixels")
     paths = list(snapshot_paths)
     if not paths:
         raise ValueError("the run has no snapshots to animate")
@@ -179,9 +182,6 @@ def write_movie(
         if not -len(paths) <= frame < len(paths):
             raise ValueError(f"frame {frame}: the run has {len(paths)} snapshots (frames 0 to {len(paths) - 1})")
         draw = [paths[frame]]
-    width, height = (int(v) for v in size)
-    if min(width, height) < 16 or width % 2 or height % 2:
-        raise ValueError(f"size {size}: needs even width and height of at least 16 pixels")
     dim = snaps_meta[0].dim
     if dim == 3 and project is None and plane is None:
         project = "z"  # (particles: the view along z)
