@@ -103,6 +103,18 @@ def test_info_and_plot(small_run, tmp_path):
     assert png.stat().st_size > 1000
 
 
+def test_plot_and_render_refuse_a_file_type_matplotlib_cannot_write(small_run, tmp_path):
+    from click.testing import CliRunner
+
+    from toystar.cli import main
+
+    _, out = small_run
+    for command in ("plot", "render"):
+        res = CliRunner().invoke(main, [command, str(out), "--out", str(tmp_path / "p.txt")])
+        assert res.exit_code == 2 and "matplotlib writes no '.txt' files; use .png" in res.output, res.output
+        assert "Traceback" not in res.output and not (tmp_path / "p.txt").exists()
+
+
 @pytest.mark.parametrize("command", ["info", "plot"])
 def test_info_and_plot_refuse_foreign_files(tmp_path, command):
     bad = tmp_path / "bad.h5"

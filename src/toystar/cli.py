@@ -76,6 +76,19 @@ def _read_snapshot(path):
     return read_snapshot(path)
 
 
+def _figure_path(out):
+    """A figure's ``--out``: a file type matplotlib writes (no suffix: a PNG)."""
+    if out is None or not out.suffix:
+        return out
+    from matplotlib.figure import Figure
+
+    kinds = Figure().canvas.get_supported_filetypes()
+    if out.suffix[1:].lower() not in kinds:
+        others = ", ".join(sorted(kinds))
+        _fail(f"--out {out}: matplotlib writes no '{out.suffix}' files; use .png, .pdf or .svg (or {others})")
+    return out
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="toystar")
 def main():
@@ -215,6 +228,7 @@ def plot(snapshot, out):
     SNAPSHOT may be a run folder: its last complete snapshot."""
     from .plotting.figures import particle_panels
 
+    out = _figure_path(out)
     s = _read_snapshot(snapshot)
     out = out or s.path.with_suffix(".png")
     particle_panels([s], out, str(s.path))
@@ -253,6 +267,7 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
         _fail(f"--cmap {cmap!r} is not a matplotlib colour map (e.g. magma, viridis, inferno)")
     if vmin is not None and vmax is not None and not vmin < vmax:
         _fail(f"--vmin {vmin:g} --vmax {vmax:g}: the bottom of the colour scale must be below its top")
+    out = _figure_path(out)
     s = _read_snapshot(snapshot)
     try:
         r = render_field(s, field, resolution, extent, project=project, slice=plane, normalise=normalise)
