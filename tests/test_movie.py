@@ -97,6 +97,7 @@ def test_bad_movie_requests_are_refused(run2d, tmp_path):
         (["--out", str(tmp_path / "m.avi")], ".mp4 or .gif"),
         (["--out", str(tmp_path / "m.mp4"), "--size", "big"], "WIDTHxHEIGHT"),
         (["--out", str(tmp_path / "m.mp4"), "--size", "641x360"], "even"),
+        (["--out", str(tmp_path / "m.gif"), "--size", "100000x100000"], "of 16 to 8192 pixels"),
         (["--out", str(tmp_path / "m.mp4"), "--render", "colour"], "allowed: rho"),
         (["--out", str(tmp_path / "m.mp4"), "--field", "colour"], "allowed: rho"),  # (render's name for it)
         (

@@ -194,6 +194,8 @@ def test_cli_render_writes_png_and_grid(tmp_path, rng):
         (["--project", "--resolution", "100000"], "resolution 100000: must be a number of pixels from 1 to 16384"),
         (["--project", "--vmin", "5", "--vmax", "1"], "--vmin 5 --vmax 1: the bottom of the colour scale"),
         (["--project", "--cmap", "nope"], "colour map"),
+        (["--project", "--extent", "0", "inf", "0", "1"], "needs finite x0, x1, y0 and y1"),
+        (["--project", "--extent", "1", "0", "0", "1"], "needs x0 < x1 and y0 < y1"),
     ):
         res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "x.png"), *args])
         assert res.exit_code == 2 and words in res.output, (args, res.output)

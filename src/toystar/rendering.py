@@ -534,6 +534,8 @@ def render(
     extent = tuple(float(e) for e in extent)
     if dim == 1:
         extent = (extent[0], extent[1], 0.0, 0.0)
+    if not all(math.isfinite(e) for e in extent):
+        raise ValueError(f"extent {extent!r}: needs finite x0, x1, y0 and y1")
     if not (extent[1] > extent[0] and (dim == 1 or extent[3] > extent[2])):
         raise ValueError(f"extent {extent!r}: needs x0 < x1 and y0 < y1")
     shape, extent = _grid_shape(extent, resolution, profile=dim == 1)

@@ -25,6 +25,8 @@ FORMATS = (".mp4", ".gif", ".png")
 #: H.264 level 5.1 (what most players decode); a GIF's frames last whole
 #: hundredths of a second, and viewers slow those below 0.02 s down to 0.1 s
 MAX_FPS = {".mp4": 120, ".gif": 50, ".png": 120}
+#: the widest or highest frame in pixels: H.264's largest (level 6.2: 8192 x 4320)
+MAX_SIZE = 8192
 #: pixels of a movie's rendered field along its longer side (more are mapped from these by
 #: nearest pixel): the render is most of a frame's cost
 MAX_RENDER = 640
@@ -159,8 +161,8 @@ def write_movie(
         kind = {".mp4": "an MP4", ".gif": "a GIF", ".png": "a movie"}[out.suffix]
         raise ValueError(f"fps = {fps}: frames per second must be from 1 to {MAX_FPS[out.suffix]} for {kind}")
     width, height = (int(v) for v in size)
-    if min(width, height) < 16 or width % 2 or height % 2:
-        raise ValueError(f"size {size}: needs even width and height of at least 16 pixels")
+    if min(width, height) < 16 or max(width, height) > MAX_SIZE or width % 2 or height % 2:
+        raise ValueError(f"size {size}: needs even width and height of 16 to {MAX_SIZE} pixels")
     paths = list(snapshot_paths)
     if not paths:
         raise ValueError("the run has no snapshots to animate")
