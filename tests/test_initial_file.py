@@ -143,6 +143,12 @@ BAD = [
     (lambda d, h: d.update(ParticleIDs=np.ones(20, dtype=np.int64)), "ParticleIDs are not unique"),
     (lambda d, h: d.update(InternalEnergies=-np.ones(20)), "InternalEnergies holds -1; every value must be"),
     (lambda d, h: h.update(Dimension=np.array([3])), "Dimension is 3, the run has dim = 2"),
+    (lambda d, h: d["Coordinates"].__setitem__(7, d["Coordinates"][4]), "Coordinates rows 4 and 7 are the same point"),
+    (
+        lambda d, h: d.update(Coordinates=np.zeros((20, 3))),
+        "Coordinates rows 0 and 1 are the same point [0.0, 0.0, 0.0]",
+    ),
+    (lambda d, h: d.update(Masses=np.array([b"a"] * 20)), "Masses must hold numbers (got |S1)"),
 ]
 
 

@@ -66,6 +66,18 @@ class InitialConditions:
         return float(d[:, 1].mean())
 
 
+def _first_repeat(pos):
+    """Two equal rows (i, j), i < j, of ``pos`` (N, 3), the first in
+    lexicographic order of the rows, or None when every row differs."""
+    order = np.lexsort(pos.T[::-1])  # (stable: equal rows stay in index order)
+    rows = pos[order]
+    same = np.nonzero(np.all(rows[1:] == rows[:-1], axis=1))[0]
+    if len(same) == 0:
+        return None
+    k = int(same[0])
+    return int(order[k]), int(order[k + 1])
+
+
 def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
     """Read and check an initial-conditions file for a ``dim``-dimensional run.
 
@@ -101,6 +113,9 @@ def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
     n = len(data["Masses"])
     if n == 0:
         raise InitialConditionsError(f"{where}: /PartType0/Masses is empty")
+    for name, arr in data.items():
+        if arr is not None and not (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_):
+            raise InitialConditionsError(f"{where}: /PartType0/{name} must hold numbers (got {arr.dtype})")
     for name in ("Coordinates", "Velocities"):
         arr = np.asarray(data[name], dtype=float)
         if arr.shape != (n, 3):
@@ -113,6 +128,13 @@ def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
                 "set dim to the file's dimension"
             )
         data[name] = np.ascontiguousarray(arr)
+    same = _first_repeat(data["Coordinates"])
+    if same is not None:
+        i, j = same
+        raise InitialConditionsError(
+            f"{where}: /PartType0/Coordinates rows {i} and {j} are the same point {data['Coordinates'][i].tolist()}; "
+            "SPH has no force between particles at one point, so they never part: move one or merge them"
+        )
     for name in ("Masses", "ParticleIDs", "InternalEnergies", "ScaleLengths", "SmoothingLengths", "BodyIDs"):
         arr = data[name]
         if arr is None:
