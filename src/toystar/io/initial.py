@@ -133,7 +133,7 @@ def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
         i, j = same
         raise InitialConditionsError(
             f"{where}: /PartType0/Coordinates rows {i} and {j} are the same point {data['Coordinates'][i].tolist()}; "
-            "SPH has no force between particles at one point, so they never part: move one or merge them"
+            "particles at one point feel no force from each other and the same from all others: move one or merge them"
         )
     for name in ("Masses", "ParticleIDs", "InternalEnergies", "ScaleLengths", "SmoothingLengths", "BodyIDs"):
         arr = data[name]
