@@ -321,5 +321,5 @@ def test_overrides_replace_keys_before_validation_and_name_themselves(tmp_path):
     assert load_config(path).model_dump() == loads_config(GOOD).model_dump()  # (the file is unchanged)
     with pytest.raises(ConfigError, match=re.escape("run.toml with n = -1.0: key 'n' = -1.0")):
         load_config(path, {"n": -1.0})
-    with pytest.raises(ConfigError, match=re.escape("there is no body 4")):
+    with pytest.raises(ConfigError, match=re.escape("there is no body 4 (the run file has 1 [[body]] table, body 0)")):
         load_config(path, {"body[4].mass": 1.0})

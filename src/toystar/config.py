@@ -759,7 +759,8 @@ def set_key(data: dict, key: str, value):
     bodies = data.get("body")
     if not isinstance(bodies, list) or i >= len(bodies):
         count = len(bodies) if isinstance(bodies, list) else 0
-        raise ConfigError(f"{key}: there is no body {i} (the run file has {count} [[body]] tables, numbered from 0)")
+        tables = "1 [[body]] table, body 0" if count == 1 else f"{count} [[body]] tables, numbered from 0"
+        raise ConfigError(f"{key}: there is no body {i} (the run file has {tables})")
     bodies[i] = dict(bodies[i])
     bodies[i][sub] = copy.deepcopy(value)
 
