@@ -150,6 +150,19 @@ def test_bench_json_small_case():
     assert abs(data["bytes_per_particle"] - expected) <= 1e-9 * max(expected, 1.0)
 
 
+def test_bench_table_shows_no_time_per_pair_without_pairs():
+    # (toystar bench --n 1 has no pairs: ns_per_pair is None, not 1e9 s / 1e-300
+    # pairs, some 3e291 ns; a run of one particle is not run here, as its arrays
+    # would compile the loops again: see test_one_step_and_one_particle_...)
+    from toystar.bench import print_table
+
+    r = {"case": "disc2d", "kernel": "cubic", "n_particles": 1, "threads": 1, "seconds_per_step": 2e-4}
+    r |= {"ns_per_pair": None, "neighbours_per_particle": 0.0, "first_call_seconds": 0.6, "peak_rss_mb": 183.0}
+    lines = []
+    print_table([r, {**r, "ns_per_pair": 12.345}], echo=lines.append)
+    assert lines[-2].split()[5] == "-" and lines[-1].split()[5] == "12.35"
+
+
 def test_bench_binary_case_keeps_the_disc_spacing_in_two_unequal_stars():
     import math
 

@@ -110,7 +110,7 @@ def bench_case(case, n, threads, kernel="cubic", repeats=5):
         "threads": numba.get_num_threads(),
         "seconds_per_step": sec,
         "best_seconds_per_step": min(times),
-        "ns_per_pair": 1e9 * sec / (n * max(nb, 1e-300)),
+        "ns_per_pair": 1e9 * sec / (n * nb) if nb > 0 else None,  # (None: no pairs, e.g. N = 1)
         "neighbours_per_particle": nb,
         "first_call_seconds": first,
         "peak_rss_mb": peak,
@@ -142,6 +142,11 @@ def run_in_subprocess(case, n, threads, kernel, repeats=5):
     return json.loads(out.strip().splitlines()[-1])
 
 
+def _cell(value, width, spec):
+    """``value`` formatted to ``spec`` in ``width`` columns; None as "-"."""
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}{spec}}"
+
+
 def print_table(results, echo=print):
     head = (
         f"{'case':11} {'kernel':8} {'N':>9} {'thr':>3} {'s/step':>9} {'ns/pair':>8} {'nb/part':>7} "
@@ -152,7 +157,7 @@ def print_table(results, echo=print):
     for r in results:
         echo(
             f"{r['case']:11} {r['kernel']:8} {r['n_particles']:>9d} {r['threads']:>3d} "
-            f"{r['seconds_per_step']:>9.4f} {r['ns_per_pair']:>8.2f} {r['neighbours_per_particle']:>7.1f} "
+            f"{r['seconds_per_step']:>9.4f} {_cell(r['ns_per_pair'], 8, '.2f')} {r['neighbours_per_particle']:>7.1f} "
             f"{r['first_call_seconds']:>7.2f} {r['peak_rss_mb']:>7.0f} {r.get('bytes_per_particle', math.nan):>6.0f}"
         )
 
