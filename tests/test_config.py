@@ -124,6 +124,12 @@ CATALOGUE = [
     (_with(replace={"center = [0.0, 0.0]": "center = [0.0]"}), ["'body[0].center'", "[0.0]", "dim = 2"]),
     (_with(replace={"center = [0.0, 0.0]": "center = [0.0, 0.0, 1.0]"}), ["'body[0].center'", "dim = 2"]),
     (_with(replace={"velocity = [0.0, 0.0]": "velocity = [1.0]"}), ["'body[0].velocity'", "[1.0]", "dim = 2"]),
+    # at 1e12 (1e13 spacings out) double precision rounds the separations to 1e-4
+    # spacings; at 1e300 all particles land on one point
+    (
+        _with(replace={"center = [0.0, 0.0]": "center = [1e12, 0.0]"}),
+        ["'body[0].center'", "1e+12 from the origin", "at most 4.5e+09 spacings"],
+    ),
     (_with(replace={"velocity = [0.0, 0.0]": "velocity = [nan, 0.0]"}), ["'body[0].velocity[0]'", "nan"]),
     (
         _with(body="[[body]]\nn_particles = 10\nradius = 0.5\ncenter = [0.5, 0.0]"),
@@ -242,8 +248,14 @@ lattice = "cubic"
         ({"upper = [0.0, 0.5]": "upper = [-2.0, 0.5]"}, ["'body[0].upper'", "must exceed lower"]),
         ({"upper = [0.0, 0.5]": "upper = [0.0]"}, ["'body[0].upper'", "dim = 2"]),
         ({"n_particles = 200": "n_particles = 201"}, ["'body[0].n_particles'", "201", "cubic lattice", "200"]),
+        # a box 1e300 times longer than wide: the lattice's counts in three digits, not three hundred
+        ({"upper = [0.0, 0.5]": "upper = [1e300, 0.5]"}, ["'body[0].n_particles'", "would (2e+151 x 1)"]),
         ({'lattice = "cubic"': 'lattice = "fcc"'}, ["'body[0].lattice'", "'fcc'", "random", "cubic"]),
         ({'shape = "box"\n': ""}, ["'body[0].lower'", '"box"']),
+        (
+            {"lower = [-1.0, 0.0]": "lower = [1e12, 0.0]", "upper = [0.0, 0.5]": "upper = [1000000000001.0, 0.5]"},
+            ["'body[0].lower'", "1e+12 from the origin", "4.5e+09 spacings"],
+        ),
     ],
 )
 def test_box_bodies_are_validated(change, expected):

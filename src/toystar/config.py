@@ -442,8 +442,8 @@ class RunConfig(BaseModel):
                         raise _KeyError(
                             f"body[{i}].n_particles",
                             b.n_particles,
-                            f"does not fill a {b.lattice} lattice of this box; {math.prod(counts)} would "
-                            f"({' x '.join(map(str, counts))})",
+                            f"does not fill a {b.lattice} lattice of this box; {_count(math.prod(counts))} would "
+                            f"({' x '.join(map(_count, counts))})",
                         )
                 if b.center is None:
                     b.center = [0.5 * (lo + hi) for lo, hi in zip(b.lower, b.upper, strict=True)]
@@ -457,6 +457,7 @@ class RunConfig(BaseModel):
                     setattr(b, key, [0.0] * self.dim)
                 elif len(value) != self.dim:
                     raise _KeyError(f"body[{i}].{key}", value, f"must have dim = {self.dim} components")
+            _check_resolvable(i, b, self.dim)
         for i, b in enumerate(self.body):
             if b.internal_energy is not None and self.eos != "adiabatic":
                 raise _KeyError(f"body[{i}].internal_energy", b.internal_energy, 'is only used with eos = "adiabatic"')
@@ -500,9 +501,7 @@ class RunConfig(BaseModel):
         if self.body and (self.smoothing_length not in ("report", "adaptive") or isinstance(self.dt, float)):
             h = self.resolved_h()
             for i, b in enumerate(self.body):
-                spacing = (body_volume(b, self.dim) / b.n_particles) ** (1.0 / self.dim)
-                if spacing == 0.0 or not math.isfinite(spacing):
-                    raise _KeyError(f"body[{i}].radius", b.radius, "is too small or too large to place particles in")
+                spacing = (body_volume(b, self.dim) / b.n_particles) ** (1.0 / self.dim)  # (finite: checked)
                 if not H_SPACINGS[0] <= h / spacing <= H_SPACINGS[1]:
                     raise _KeyError(
                         "smoothing_length",
@@ -671,6 +670,37 @@ def box_lattice_counts(lower, upper, n, kind="cubic"):
     cell, steps = (1.0, [1.0] * dim) if kind == "cubic" else (HEX_CELL[dim], hex_steps(dim))
     s = (math.prod(lengths) / n / cell) ** (1.0 / dim)
     return [max(1, round(length / (s * f))) for length, f in zip(lengths, steps, strict=True)]
+
+
+def _count(k):
+    """An integer as it reads: in full up to a billion, then as 1.23e+15."""
+    return str(k) if k < 10**9 else f"{k:.3g}"
+
+
+#: a body's farthest point from the origin at most this many of its particle
+#: spacings away: there double precision resolves a separation to 2.2e-16 x
+#: 4.5e9 = 1e-6 spacings, so the pair distances (and forces) keep six digits
+MAX_SPACINGS_OUT = 4.5e9
+
+
+def _check_resolvable(i, b, dim):
+    """Refuse a body so far from the origin that double precision cannot
+    resolve its particles' separations (they would round onto a few points)."""
+    lower, upper = _extent(b)
+    far = max(abs(x) for x in lower + upper)
+    spacing = (body_volume(b, dim) / b.n_particles) ** (1.0 / dim)
+    if spacing == 0.0 or not math.isfinite(spacing):
+        key = "upper" if b.shape == "box" else "radius"
+        raise _KeyError(f"body[{i}].{key}", getattr(b, key), "is too small or too large to place particles in")
+    if far > MAX_SPACINGS_OUT * spacing:
+        key = "lower" if b.shape == "box" else "center"
+        raise _KeyError(
+            f"body[{i}].{key}",
+            getattr(b, key),
+            f"puts particles {far:.3g} from the origin, {far / spacing:.2g} particle spacings ({spacing:.3g}); "
+            f"at most {MAX_SPACINGS_OUT:.2g} spacings, where double precision still resolves a millionth of one "
+            "(move the bodies nearer the origin)",
+        )
 
 
 def _extent(b):
