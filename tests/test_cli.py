@@ -93,6 +93,19 @@ def test_same_run_file_identical_snapshots_at_1_and_2_threads(tmp_path, small_ru
             np.testing.assert_array_equal(getattr(sa, name), getattr(sb, name))
 
 
+def test_more_threads_than_cores_are_named_and_the_results_do_not_change(tmp_path, small_run):
+    _, out1 = small_run
+    f = tmp_path / "many.toml"
+    f.write_text(SMALL.format(threads=1000))
+    r = toystar("run", f, "--out", tmp_path / "many", "--quiet", "--no-figures")
+    used = re.search(r"threads = 1000 asked for; running on (\d+), the most numba has here", r.stderr)
+    assert used, r.stderr
+    log = (tmp_path / "many" / "run.log").read_text()
+    assert f"| {used.group(1)} threads |" in log and "threads = 1000 asked for" in log
+    sa, sb = read_snapshot(snapshot_paths(out1)[-1]), read_snapshot(snapshot_paths(tmp_path / "many")[-1])
+    np.testing.assert_array_equal(sa.pos, sb.pos)
+
+
 def test_info_and_plot(small_run, tmp_path):
     _, out = small_run
     snap = snapshot_paths(out)[-1]

@@ -178,6 +178,10 @@ def execute(sim, writer, desc="run", progress=True, folder=None):
         f"{desc}: {command} | {_versions()} | {numba.get_num_threads()} threads | {sim.p.n} particles, "
         f"{sim.dim}D, scheme {sim.scheme_name}, kernel {sim.kernel.name} | from step {step0}, t = {sim.time:.6g}",
     )
+    if sim.cfg.threads > sim.threads:  # (set_threads keeps to the cores numba sees)
+        note = f"threads = {sim.cfg.threads} asked for; running on {sim.threads}, the most numba has here"
+        print(f"toystar: {note}", file=sys.stderr, flush=True)
+        log_line(folder, f"{desc}: {note}")
     t0 = time.perf_counter()
     try:
         with catch_signals(flag), Progress(sim, desc, progress) as bar:
