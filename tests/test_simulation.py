@@ -208,6 +208,32 @@ def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
         sim.run()
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_the_bounds_and_the_drift_are_one_compiled_signature(dim, monkeypatch):
+    # position_bounds is the drift's pass without the drift: with a run's
+    # arrays both calls type alike, so a cold run compiles _drift once
+    # (a (0, 3) stand-in for the velocities, typed C-contiguous, made two)
+    from numba import typeof
+
+    from toystar import integrators
+    from toystar.particles import Particles
+
+    rng = np.random.default_rng(dim)
+    pos = rng.normal(size=(50, 3)) * (np.arange(3) < dim)
+    p = Particles.create(pos, np.zeros((50, 3)), np.ones(50), np.full(50, 0.3), np.zeros(50))
+    drift, types = integrators._drift, []
+
+    def recording(*args):
+        types.append(tuple(typeof(a) for a in args))
+        return drift(*args)
+
+    monkeypatch.setattr(integrators, "_drift", recording)
+    bounds = integrators.position_bounds(p.pos, dim)
+    moved = integrators.kick_drift(p.pos, p.vel, p.acc, 0.5, 0.0, dim)
+    assert len(types) == 2 and types[0] == types[1]
+    assert bounds == moved  # (dt = 0: the same positions, the same bounds)
+
+
 def test_fused_closing_kick_equals_the_separate_passes(rng):
     # add_external_kick = eq. (17)'s external terms, then v += half a, then
     # the state scan: bit for bit against numpy, with a non-finite particle

@@ -23,17 +23,17 @@ def kick_drift(pos, vel, acc, half, dt, dim):
     return _drift(pos, vel, acc, half, dt, dim, True)
 
 
-#: the velocities of :func:`position_bounds` (never read; the drift's type)
-_NO_VEL = np.zeros((0, 3))
-
-
 def position_bounds(pos, dim):
     """Smallest and largest value of each of the ``dim`` active position
     components, in one parallel pass: lo0, lo1, lo2, hi0, hi1, hi2, with
     (0, 0) for the components beyond ``dim`` (zero). The drift's pass
     without the drift, so the two agree to the bit (min and max do not
-    depend on the order)."""
-    return _drift(pos, _NO_VEL, pos, 0.0, 0.0, dim, False)
+    depend on the order). ``pos`` stands in for the velocities, never read
+    here, so that a run's positions and velocities (both component arrays,
+    :func:`toystar.particles.component_array`) give the drift one signature
+    for both uses, compiled once (a (0, 3) stand-in typed C-contiguous, a
+    second signature: 1.1-1.7 s more of a cold run's compiling)."""
+    return _drift(pos, pos, pos, 0.0, 0.0, dim, False)
 
 
 @pjit
