@@ -41,3 +41,11 @@ def test_c_pair_terms_match_toystar(tmp_path):
     assert set(result["max_relative_difference"]) == {"rho", "ax", "du", "rho_gather", "ax_gather"}
     assert max(result["max_relative_difference"].values()) < 1e-10
     assert 6.0 < result["pairs_per_particle"] < 12.0  # (8.7 at 1e6: h = 1.2 spacings, eta = 1.2)
+
+
+def test_jit_against_refuses_a_folder_without_toystar(tmp_path):
+    # benchmarks/jit.py --against SRC times another checkout's cold start:
+    # a folder that holds no toystar package is refused before any run
+    cmd = [sys.executable, str(BENCHMARKS / "jit.py"), "--against", str(tmp_path)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "no toystar package there" in res.stderr and not res.stdout
