@@ -262,8 +262,8 @@ class RunConfig(BaseModel):
     threads: Annotated[int, Field(ge=0)] = Field(
         0,
         description=(
-            "threads of the compiled loops, 0 = automatic (all cores, but one per 1000 particles at most);"
-            " results are identical at any count"
+            "threads of the compiled loops, 0 = automatic (all cores, but one per 1000 particles at most); a count"
+            " above the cores numba has runs on those, and the run says so; results are identical at any count"
         ),
     )
     allow_overlap: bool = Field(
