@@ -193,9 +193,9 @@ def test_breathing_ode_linearises_to_omega(dim, n):
     "over,term",
     [
         ({"damping": 1e9, "dt": 0.02}, "damping (2 / eps)"),
-        ({"gravity": 1e6, "dt": 0.02}, "gravity (0.5 / sqrt(g))"),
+        ({"gravity": 1e6, "dt": 0.02}, "gravity (2 / sqrt(g))"),
         # flung 1e297 out in one step: the cell grid's counts must not overflow before the check
-        ({"gravity": 1e300, "dt": 0.04}, "gravity (0.5 / sqrt(g))"),
+        ({"gravity": 1e300, "dt": 0.04}, "gravity (2 / sqrt(g))"),
     ],
 )
 def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
@@ -206,6 +206,19 @@ def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
     sim = Simulation(make_config(steps=20, **over))
     with pytest.raises(NumericalError, match=re.escape(term)):
         sim.run()
+
+
+def test_a_body_flung_out_by_its_own_velocity_is_not_blamed_on_dt():
+    # dt = 0.04 is within every stability limit of the starting state (the
+    # limits of the last good state, not of the blown-up one): the message
+    # says so, and names the escapees' speed, 1e5 damped by exp(-eps t)
+    from toystar.simulation import NumericalError
+
+    sim = Simulation(make_config(steps=50, body=[{"n_particles": 60, "velocity": [1e5, 0.0]}]))
+    with pytest.raises(NumericalError, match=r"likely cause: unknown \(dt is within the stability limits") as info:
+        sim.run()
+    speed = float(re.search(r"moves at \|v\| = ([0-9.e+]+)", str(info.value)).group(1))
+    assert speed == pytest.approx(1e5 * math.exp(-sim.cfg.damping * sim.time), rel=0.02)
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])

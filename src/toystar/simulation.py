@@ -209,6 +209,10 @@ class Simulation:
         #: seconds of the set-up: compiling the loops (or loading them from
         #: numba's cache) and the first force evaluation
         self.setup_seconds = _time.perf_counter() - t_setup
+        #: (time, :meth:`stability_limits`, Courant step) of the last good state: the
+        #: start, then each output of :meth:`run` (a blown-up state's own
+        #: densities and signal speeds say nothing of the dt that led there)
+        self._good_limits = self._limits_now()
 
     def _standard_arrays(self, fresh):
         """The standard scheme's per-particle arrays (:class:`~toystar.particles.Particles`)."""
@@ -393,26 +397,40 @@ class Simulation:
             c = eos.sound_speed(np.where(np.isfinite(p.rho) & (p.rho > 0), p.rho, 0.0), self.cfg.k, self.cfg.n)
         return 2.0 * c
 
-    def stability_limits(self, cfl=0.3):
-        """The largest stable step of each term, by name: sound (cfl h / c,
-        with c = v_sig / 2), gravity (0.5 / sqrt(g): the oscillation of the
-        linear gravity resolved by 4 pi steps) and damping (2 / eps: the
-        explicit kick of -eps v amplifies once eps dt > 2)."""
+    #: the sound limit's Courant number, C in dt < C h / c: the undamped
+    #: report star (N = 1000, h = 0.04, cubic spline, c = v_sig / 2) keeps its
+    #: energy to 2.5e-3 over t = 16 up to dt = 0.7 h / c, gains 1.4% at 0.8
+    #: (the report's own dt = 0.04, damped), 12% at 0.9 and fivefold at 1.0
+    #: (the cut Gaussian's: within 2e-3 at 1.0; benchmarks/RESULTS.md,
+    #: session 33). ``courant`` h / v_sig, the accurate step of
+    #: dt = "courant", is 0.15 h / c by default.
+    SOUND_LIMIT = 1.0
+    SOUND_NAME = f"sound ({SOUND_LIMIT:g} h / c)"
+
+    def stability_limits(self):
+        """The largest stable fixed step of each term, by name: sound
+        (:data:`SOUND_LIMIT` h / c, with c = v_sig / 2), gravity (2 / sqrt(g):
+        the leapfrog's limit for the oscillation of the linear gravity,
+        omega dt < 2) and damping (2 / eps: the explicit kick of -eps v
+        amplifies once eps dt > 2)."""
         p = self.p
         limits = {}
         vs = self.signal_speeds()
         ok = np.isfinite(vs) & (vs > 0)
         if ok.any():
-            limits["sound (0.3 h / c)"] = float(np.min(cfl * p.h[ok] / (0.5 * vs[ok])))
+            limits[self.SOUND_NAME] = float(np.min(self.SOUND_LIMIT * p.h[ok] / (0.5 * vs[ok])))
         if self.gravity > 0:
-            limits["gravity (0.5 / sqrt(g))"] = 0.5 / math.sqrt(self.gravity)
+            limits["gravity (2 / sqrt(g))"] = 2.0 / math.sqrt(self.gravity)
         if self.cfg.damping > 0:
             limits["damping (2 / eps)"] = 2.0 / self.cfg.damping
         return limits
 
-    def stable_dt(self, cfl=0.3):
-        """Largest stable fixed step: the smallest of :meth:`stability_limits`."""
-        return min(self.stability_limits(cfl).values(), default=math.inf)
+    def _limits_now(self):
+        """(time, :meth:`stability_limits`, the Courant step ``courant``
+        min h / v_sig) of the current state, for :meth:`_check`."""
+        limits = self.stability_limits()
+        sound = limits.get(self.SOUND_NAME, math.inf)  # (SOUND_LIMIT min h / (v_sig / 2))
+        return self.time, limits, self.cfg.courant * sound / (2.0 * self.SOUND_LIMIT)
 
     def courant_dt(self):
         """The step of ``dt = "courant"``: the smallest of
@@ -513,14 +531,25 @@ class Simulation:
             which = r2 > self.runaway_radius**2
             what = f"particles beyond {self.runaway_radius:g} ({RUNAWAY_FACTOR:g} times the initial extent)"
         ids = p.ids[which][:10].tolist()
-        over = {name: lim for name, lim in self.stability_limits().items() if self.last_dt > lim}
+        t_good, limits, courant = self._good_limits
+        over = {name: lim for name, lim in limits.items() if self.last_dt > lim}
         if over:
             terms = ", ".join(f"{name} = {lim:.3g}" for name, lim in over.items())
-            cause = f"dt = {self.last_dt:g} is above the stability limit of {terms}; use a smaller dt"
+            cause = f"dt = {self.last_dt:g} is above the stability limit of {terms} (at t = {t_good:g})"
+            cause += "; use a smaller dt"
             if not self.cfg.timed:
                 cause += ' or dt = "courant"'
         else:
-            cause = "unknown: check the run file's k, n, masses and smoothing length"
+            within = "dt is within the stability limits"
+            if self.last_dt > courant:  # (stable, though not accurate: worth saying, not blaming)
+                within += f", though above the Courant step {self.cfg.courant:g} h / v_sig = {courant:.3g}"
+            with np.errstate(over="ignore", invalid="ignore"):
+                speed = np.sqrt(np.einsum("ij,ij->i", p.vel[which], p.vel[which]))
+            fastest = float(np.max(speed, initial=0.0, where=np.isfinite(speed)))
+            cause = (
+                f"unknown ({within}); the fastest of these particles moves at |v| = {fastest:.3g}: check the "
+                "bodies' velocity, and the run file's k, n, masses and smoothing length"
+            )
         raise NumericalError(
             f"{what} at step {self.step_number} (t = {self.time:g}) for {int(which.sum())} particles "
             f"(ids {ids}); likely cause: {cause}"
@@ -566,6 +595,7 @@ class Simulation:
             stop = bool(should_stop and should_stop())
             if on_output and (regular or done or stop):
                 on_output(self)
+                self._good_limits = self._limits_now()  # (_check passed: a good state)
             if stop and not done:
                 return False
         return True
