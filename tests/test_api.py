@@ -72,6 +72,19 @@ def test_in_memory_run_equals_the_run_on_disk(star):
         assert np.array_equal(mem.diagnostics[col], run.diagnostics[col])
 
 
+def test_run_takes_a_dict_of_run_file_keys_and_names_a_wrong_type(star):
+    folder, cfg, run = star
+    data = {"dim": 2, "dt": 0.01, "steps": 20, "output_every": 5, "body": [{"n_particles": 400}]}
+    data.update(kernel="cubic", smoothing_length="adaptive", gravity="equilibrium")
+    data["body"][0].update(mass=2.0, radius=0.75, lattice="hexagonal")
+    mem = toystar.run(data)  # (RUN_FILE's keys, steps = 20: the star fixture's run)
+    assert np.array_equal(mem.snapshots[-1].pos, run.snapshots[-1].pos)
+    with pytest.raises(toystar.ConfigError, match="the config dict: key 'steps'"):
+        toystar.run({**data, "steps": -1})
+    with pytest.raises(TypeError, match=r"a dict of run-file keys or a run file's path \(got int\)"):
+        toystar.run(42)
+
+
 def test_restart_goes_on_past_the_end_as_one_longer_run(star, tmp_path):
     folder, cfg, run = star
     shutil.copytree(folder / "runs" / "star", tmp_path / "star")

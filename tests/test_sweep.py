@@ -8,6 +8,7 @@ import socket
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import h5py
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 import toystar
-from toystar.config import dumps_config, load_config
+from toystar.config import ConfigError, dumps_config, load_config
 from toystar.io.output import snapshot_paths
 from toystar.sweep import SweepError, load_sweep, run_sweep, sweep_of
 
@@ -115,9 +116,15 @@ def test_invalid_sweep_files_are_refused_before_anything_runs(tmp_path, text, wo
 def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path):
     path = write(tmp_path)
     base = tmp_path / "base.toml"
-    plans = [load_sweep(path), sweep_of(load_config(base), AXES), sweep_of(base, AXES)]
+    data = tomllib.loads(base.read_text())
+    plans = [load_sweep(path), sweep_of(load_config(base), AXES), sweep_of(base, AXES), sweep_of(data, AXES)]
     runs = [[(name, values, dumps_config(cfg)) for name, values, cfg in plan.runs] for plan in plans]
-    assert len(runs[0]) == 4 and runs[1] == runs[0] and runs[2] == runs[0]
+    assert len(runs[0]) == 4 and runs[1] == runs[0] and runs[2] == runs[0] and runs[3] == runs[0]
+    assert data == tomllib.loads(base.read_text())  # (the caller's dict is left as it was)
+    with pytest.raises(ConfigError, match="the base dict: key 'n'"):
+        sweep_of({**data, "n": -1.0}, AXES)
+    with pytest.raises(SweepError, match="base = 42: must be a RunConfig, a dict of run-file keys or a run file"):
+        sweep_of(42, AXES)
     # the keys as given are varied, so that derived defaults follow: gamma = 1 + 1/n
     assert [cfg.gamma for _, _, cfg in plans[1].runs] == [2.0, 2.0, 1.0 + 1.0 / 1.5, 1.0 + 1.0 / 1.5]
     zipped = sweep_of(base, AXES, combine="zip")

@@ -5,7 +5,7 @@
     import toystar
     cfg = toystar.load_config("star.toml")           # or toystar.RunConfig(...)
     cfg = cfg.model_copy(update={"steps": 100})      # validated like a run file
-    run = toystar.run(cfg, out="runs/star")          # out=None: in memory only
+    run = toystar.run(cfg, out="runs/star")          # out=None: in memory only; or a dict of keys
     snap = toystar.load("runs/star/snapshots/snap_0010.h5")
     snap.time, snap.dim, snap.config                 # the run configuration
     snap.pos, snap.vel, snap.mass, snap.rho, snap.pressure, snap.h, snap.ids, snap.body
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import RunConfig, load_config, loads_config
+from .config import RunConfig, load_config, loads_config, parse_config
 from .io.output import DIAGNOSTIC_COLUMNS, read_diagnostics, snapshot_paths
 from .io.snapshot import Snapshot as _RawSnapshot
 from .io.snapshot import read_snapshot
@@ -219,9 +219,24 @@ class _MemoryWriter:
         self.rows.append(sim.diagnostics())
 
 
+def _as_config(config) -> RunConfig:
+    """``config`` as a :class:`~toystar.config.RunConfig`: itself, a dict of
+    run-file keys (validated as a run file is) or a run file's path."""
+    if isinstance(config, RunConfig):
+        return config
+    if isinstance(config, dict):
+        return parse_config(config, "the config dict")
+    if isinstance(config, str | Path):
+        return load_config(config)
+    raise TypeError(
+        f"config = {config!r}: must be a RunConfig, a dict of run-file keys or a run file's path "
+        f"(got {type(config).__name__})"
+    )
+
+
 def run(config, out=None, overwrite=False, progress=False, figures=False) -> Run:
-    """Run ``config`` (a :class:`~toystar.config.RunConfig` or a run file's
-    path) to its end, as ``toystar run`` does.
+    """Run ``config`` (a :class:`~toystar.config.RunConfig`, a dict of
+    run-file keys or a run file's path) to its end, as ``toystar run`` does.
 
     ``out``: the output folder (snapshots, diagnostics.csv, run.toml), or
     None to keep the snapshots and diagnostics in memory only.
@@ -232,7 +247,7 @@ def run(config, out=None, overwrite=False, progress=False, figures=False) -> Run
     from .runner import execute, start_run
     from .simulation import Simulation
 
-    cfg = config if isinstance(config, RunConfig) else load_config(config)
+    cfg = _as_config(config)
     if out is None:
         sim = Simulation(cfg)
         writer = _MemoryWriter(cfg)

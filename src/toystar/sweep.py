@@ -148,9 +148,10 @@ def make_sweep(base_data, base_name, base_dir, axes, combine="product", path="sw
 def sweep_of(base, axes, combine="product") -> Sweep:
     """The sweep of ``axes`` (a dict ``{key: [values]}``) over ``base``, a
     :class:`~toystar.config.RunConfig` (the keys as it was given, so that
-    derived defaults such as gamma from n follow the axes) or a run file's
-    path; validated as :func:`load_sweep` validates a sweep file."""
-    from .config import RunConfig, load_config
+    derived defaults such as gamma from n follow the axes), a dict of
+    run-file keys or a run file's path; validated as :func:`load_sweep`
+    validates a sweep file."""
+    from .config import RunConfig, load_config, parse_config
 
     if not isinstance(axes, dict):
         raise SweepError(f"axes = {axes!r}: must be a dict {{key: [values]}}")
@@ -160,6 +161,11 @@ def sweep_of(base, axes, combine="product") -> Sweep:
     if isinstance(base, RunConfig):
         data = base._source if base._source is not None else base.to_dict()
         return make_sweep(data, "the base RunConfig", base._base, list(axes.items()), combine)
+    if isinstance(base, dict):
+        parse_config(base, "the base dict")  # the base itself valid first: its own errors, not a combination's
+        return make_sweep(base, "the base dict", None, list(axes.items()), combine)
+    if not isinstance(base, str | Path):
+        raise SweepError(f"base = {base!r}: must be a RunConfig, a dict of run-file keys or a run file's path")
     path = Path(base)
     load_config(path)  # the base itself valid first: its own errors, not a combination's
     data = tomllib.loads(path.read_text())
