@@ -1,5 +1,6 @@
 """initial_conditions = "FILE.h5": a toystar snapshot or a user's file replaces the bodies."""
 
+import re
 import subprocess
 import sys
 
@@ -181,3 +182,33 @@ def test_missing_file_both_sources_and_file_h_are_refused_by_the_cli(tmp_path):
         )
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (text, r.stderr)
         assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "arrays,message",
+    [
+        # 6 numbers for 2 masses: reshaped to (2, 3) before, two wrong points
+        ({"pos": np.zeros((3, 2)), "mass": np.ones(2)}, "pos has shape (3, 2): must be (2, d), d = 1, 2 or 3"),
+        ({"vel": np.zeros((4, 4))}, "vel has shape (4, 4): must be (4, d)"),
+        ({"mass": np.ones((4, 1))}, "mass has shape (4, 1): must be (N,), N >= 1"),
+        ({"mass": np.ones(0), "pos": np.zeros((0, 2)), "vel": np.zeros((0, 2))}, "mass has shape (0,)"),
+        ({"ids": np.arange(3)}, "ids has shape (3,): must be (4,), as mass"),
+        ({"dim": 4}, "dim = 4: must be 1, 2 or 3"),
+    ],
+)
+def test_write_initial_conditions_refuses_arrays_that_do_not_fit_and_keeps_the_old_file(tmp_path, arrays, message):
+    path = tmp_path / "ic.h5"
+    good = {"pos": np.arange(8.0).reshape(4, 2), "vel": np.zeros((4, 2)), "mass": np.ones(4)}
+    write_initial_conditions(path, **good)
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match=re.escape(message)):
+        write_initial_conditions(path, **{**good, **arrays})
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["ic.h5"]
+
+
+def test_write_initial_conditions_takes_a_line_as_n_values(tmp_path):
+    x = np.linspace(-1.0, 1.0, 5)
+    write_initial_conditions(tmp_path / "line.h5", x, np.zeros(5), np.ones(5), dim=1)
+    with h5py.File(tmp_path / "line.h5") as f:
+        np.testing.assert_array_equal(f["PartType0/Coordinates"][:], np.stack([x, 0 * x, 0 * x], axis=1))
+        assert f["Header"].attrs["Dimension"][0] == 1

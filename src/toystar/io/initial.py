@@ -17,6 +17,7 @@ bit-exact unshifted positions and are used when present).
 """
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -181,23 +182,48 @@ def read_initial_conditions(path, dim, support, gamma_k) -> InitialConditions:
 
 def write_initial_conditions(path, pos, vel, mass, u=None, h=None, ids=None, body=None, dim=None):
     """Write a minimal initial-conditions file (the layout above) from
-    arrays; ``pos`` and ``vel`` (N, d) or (N, 3); ``h`` is toystar's h
-    (stored as ScaleLengths). A helper for scripts and tests."""
+    arrays; ``pos`` and ``vel`` (N, d) with d = 1, 2 or 3 (the components
+    past d zero; (N,) for d = 1); ``mass`` and the optional ``u``, ``h``
+    (toystar's h, stored as ScaleLengths), ``ids`` and ``body`` (N,). A
+    helper for scripts and tests. Shapes that do not fit raise
+    ``ValueError`` naming the array; the file is written to a temporary
+    name and renamed, so an existing file is replaced whole or not at all.
+    (Values are checked when a run reads the file: :func:`read_initial_conditions`.)"""
+    mass = np.asarray(mass, dtype=float)
+    if mass.ndim != 1 or len(mass) == 0:
+        raise ValueError(f"mass has shape {mass.shape}: must be (N,), N >= 1")
     n = len(mass)
+    if dim is not None and dim not in (1, 2, 3):
+        raise ValueError(f"dim = {dim!r}: must be 1, 2 or 3")
 
-    def three(a):
+    def three(name, a):
+        a = np.asarray(a, dtype=float)
+        if a.ndim == 1 and len(a) == n:  # (a line's coordinates)
+            a = a[:, None]
+        if a.ndim != 2 or a.shape[0] != n or not 1 <= a.shape[1] <= 3:
+            raise ValueError(f"{name} has shape {a.shape}: must be ({n}, d), d = 1, 2 or 3, as mass has {n} rows")
         out = np.zeros((n, 3))
-        a = np.asarray(a, dtype=float).reshape(n, -1)
         out[:, : a.shape[1]] = a
         return out
 
-    with h5py.File(path, "w") as f:
-        if dim is not None:
-            f.create_group("Header").attrs["Dimension"] = np.array([dim], dtype=np.int32)
-        pt = f.create_group("PartType0")
-        pt["Coordinates"] = three(pos)
-        pt["Velocities"] = three(vel)
-        pt["Masses"] = np.asarray(mass, dtype=float)
-        for name, arr in (("InternalEnergies", u), ("ScaleLengths", h), ("ParticleIDs", ids), ("BodyIDs", body)):
-            if arr is not None:
-                pt[name] = np.asarray(arr)
+    data = {"Coordinates": three("pos", pos), "Velocities": three("vel", vel), "Masses": mass}
+    for name, key, arr in (("u", "InternalEnergies", u), ("h", "ScaleLengths", h), ("ids", "ParticleIDs", ids),
+                           ("body", "BodyIDs", body)):  # fmt: skip
+        if arr is not None:
+            arr = np.asarray(arr)
+            if arr.shape != (n,):
+                raise ValueError(f"{name} has shape {arr.shape}: must be ({n},), as mass")
+            data[key] = arr
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        with h5py.File(tmp, "w") as f:
+            if dim is not None:
+                f.create_group("Header").attrs["Dimension"] = np.array([dim], dtype=np.int32)
+            pt = f.create_group("PartType0")
+            for key, arr in data.items():
+                pt[key] = arr
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
