@@ -543,12 +543,20 @@ class Simulation:
             within = "dt is within the stability limits"
             if self.last_dt > courant:  # (stable, though not accurate: worth saying, not blaming)
                 within += f", though above the Courant step {self.cfg.courant:g} h / v_sig = {courant:.3g}"
-            with np.errstate(over="ignore", invalid="ignore"):
-                speed = np.sqrt(np.einsum("ij,ij->i", p.vel[which], p.vel[which]))
-            fastest = float(np.max(speed, initial=0.0, where=np.isfinite(speed)))
+            v = p.vel[which]
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                top = np.abs(v).max(axis=1)  # (scaled, so that |v| = 1e300 does not overflow)
+                speed = top * np.sqrt(np.einsum("ij,ij->i", v / top[:, None], v / top[:, None]))
+            speed = np.where(top == 0.0, 0.0, speed)
+            finite = np.isfinite(speed)
+            moving = (
+                f"the fastest of these particles moves at |v| = {float(speed[finite].max()):.3g}"
+                if finite.any()
+                else "their velocities are not finite"
+            )
             cause = (
-                f"unknown ({within}); the fastest of these particles moves at |v| = {fastest:.3g}: check the "
-                "bodies' velocity, and the run file's k, n, masses and smoothing length"
+                f"unknown ({within}); {moving}: check the bodies' velocity, and the run file's k, n, masses and "
+                "smoothing length"
             )
         raise NumericalError(
             f"{what} at step {self.step_number} (t = {self.time:g}) for {int(which.sum())} particles "
