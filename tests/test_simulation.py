@@ -208,17 +208,19 @@ def test_a_blow_up_names_the_term_whose_stability_limit_dt_exceeds(over, term):
         sim.run()
 
 
-def test_a_body_flung_out_by_its_own_velocity_is_not_blamed_on_dt():
+@pytest.mark.parametrize("v0", [1e5, 1e300])
+def test_a_body_flung_out_by_its_own_velocity_is_not_blamed_on_dt(v0):
     # dt = 0.04 is within every stability limit of the starting state (the
     # limits of the last good state, not of the blown-up one): the message
-    # says so, and names the escapees' speed, 1e5 damped by exp(-eps t)
+    # says so, and names the escapees' speed, v0 damped by exp(-eps t)
+    # (1e300: past the runaway radius in one step, |v|^2 past the largest double)
     from toystar.simulation import NumericalError
 
-    sim = Simulation(make_config(steps=50, body=[{"n_particles": 60, "velocity": [1e5, 0.0]}]))
+    sim = Simulation(make_config(steps=50, body=[{"n_particles": 60, "velocity": [v0, 0.0]}]))
     with pytest.raises(NumericalError, match=r"likely cause: unknown \(dt is within the stability limits") as info:
         sim.run()
     speed = float(re.search(r"moves at \|v\| = ([0-9.e+]+)", str(info.value)).group(1))
-    assert speed == pytest.approx(1e5 * math.exp(-sim.cfg.damping * sim.time), rel=0.02)
+    assert speed == pytest.approx(v0 * math.exp(-sim.cfg.damping * sim.time), rel=0.02)
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])
