@@ -125,6 +125,9 @@ def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path
         sweep_of({**data, "n": -1.0}, AXES)
     with pytest.raises(SweepError, match="base = 42: must be a RunConfig, a dict of run-file keys or a run file"):
         sweep_of(42, AXES)
+    with pytest.raises(SweepError, match="without axes it is a sweep file's path"):
+        toystar.parameter_sweep(data, tmp_path / "never")
+    assert not (tmp_path / "never").exists()
     # the keys as given are varied, so that derived defaults follow: gamma = 1 + 1/n
     assert [cfg.gamma for _, _, cfg in plans[1].runs] == [2.0, 2.0, 1.0 + 1.0 / 1.5, 1.0 + 1.0 / 1.5]
     zipped = sweep_of(base, AXES, combine="zip")

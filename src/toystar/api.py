@@ -304,6 +304,11 @@ def parameter_sweep(
     """
     from .sweep import SweepError, load_sweep, run_sweep, sweep_of
 
+    if axes is None and not isinstance(spec, str | Path):
+        raise SweepError(
+            f"spec = {spec!r}: without axes it is a sweep file's path; a RunConfig, a dict of run-file keys "
+            "or a run file's path takes axes={key: [values]}"
+        )
     plan = load_sweep(spec) if axes is None else sweep_of(spec, axes, combine)
     if workers is not None and scheduler is not None:
         raise SweepError("give workers (a local cluster) or scheduler (an existing one), not both")
