@@ -233,3 +233,20 @@ def test_cli_takes_a_run_folder_for_its_last_complete_snapshot(star, tmp_path):
     # a folder with no snapshots is still refused, saying what it is
     res = CliRunner().invoke(main, ["info", str(copy / "snapshots")])
     assert res.exit_code == 2 and "a folder, not a snapshot file" in res.output
+
+
+def test_render_and_export_take_a_file_or_a_run_folder_as_the_cli_does(star, tmp_path):
+    folder, cfg, run = star
+    copy = tmp_path / "star"
+    shutil.copytree(folder / "runs/star", copy)
+    snaps = sorted((copy / "snapshots").glob("snap_*.h5"))
+    snaps[-1].write_bytes(snaps[-1].read_bytes()[:2000])  # damaged: the folder stands for the one before
+    last = toystar.load(snaps[-2])
+    for given in (snaps[-2], str(snaps[-2]), copy):
+        np.testing.assert_array_equal(toystar.render(given, "rho", 64).grid, toystar.render(last, "rho", 64).grid)
+    toystar.export(copy, "csv", tmp_path / "folder.csv")
+    toystar.export(last, "csv", tmp_path / "snap.csv")
+    assert (tmp_path / "folder.csv").read_text() == (tmp_path / "snap.csv").read_text()
+    assert len(toystar.to_sarracen(copy)) == cfg.n_particles
+    with pytest.raises(TypeError, match=r"a snapshot file's path or a run folder \(got int\)"):
+        toystar.render(42, "rho")

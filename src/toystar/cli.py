@@ -65,9 +65,8 @@ def _count(n, noun):
 def _read_snapshot(path):
     """A SNAPSHOT argument: a snapshot file, or a run folder standing for its
     last complete snapshot (named on stderr, so that ``info``'s JSON stays clean)."""
-    from .io.output import snapshot_paths
+    from .io.output import last_snapshot, snapshot_paths
     from .io.snapshot import read_snapshot
-    from .runner import last_snapshot
 
     if Path(path).is_dir() and snapshot_paths(path):
         s = last_snapshot(path)

@@ -18,13 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .io.output import snapshot_of
+
 AXES = "xyz"
 
 
 def columns(snap):
     """(labels, (N, k) array) of a snapshot (a :class:`toystar.Snapshot` or the
     file-level record)."""
-    raw = getattr(snap, "raw", snap)
+    raw = snapshot_of(snap)
     d = raw.dim
     gamma = _gamma(raw)
     u = raw.u if raw.u is not None else raw.pressure / ((gamma - 1.0) * raw.rho)
@@ -63,7 +65,7 @@ def write_csv(snap, path):
     """Comma-separated values with one header row of labels, after one
     ``#`` comment line with the time and dimension (pandas:
     ``read_csv(path, comment="#")``)."""
-    raw = getattr(snap, "raw", snap)
+    raw = snapshot_of(snap)
     labels, data = columns(raw)
 
     def write(f):
@@ -76,7 +78,7 @@ def write_csv(snap, path):
 
 def write_splash(snap, path):
     """SPLASH's ascii format (see the module docstring)."""
-    raw = getattr(snap, "raw", snap)
+    raw = snapshot_of(snap)
     labels, data = columns(raw)
     gamma = _gamma(raw)
 
@@ -136,7 +138,7 @@ def to_sarracen(snap):
     import pandas as pd
     import sarracen
 
-    raw = getattr(snap, "raw", snap)
+    raw = snapshot_of(snap)
     d = raw.dim
     gamma = _gamma(raw)
     u = raw.u if raw.u is not None else raw.pressure / ((gamma - 1.0) * raw.rho)
@@ -160,7 +162,7 @@ def export(snap, to, out=None):
     the snapshot's path with the format's suffix). Returns the path."""
     if to not in FORMATS:
         raise ValueError(f"format {to!r}: allowed: {', '.join(FORMATS)}")
-    raw = getattr(snap, "raw", snap)
+    raw = snapshot_of(snap)
     write, suffix = FORMATS[to]
     if out is None:
         if raw.path is None:
@@ -198,7 +200,7 @@ def to_yt(snap):
 
     import yt
 
-    raw = getattr(snap, "raw", snap)
+    raw = snapshot_of(snap)
     if raw.dim != 3:
         raise ValueError(f"yt's particle datasets are 3D; this snapshot is {raw.dim}D (use toystar.render)")
     kernel = tomllib.loads(raw.config_toml).get("kernel", "cubic")

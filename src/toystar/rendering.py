@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._numba import fetch_add, inline, jit, pjit, prange
+from .io.output import snapshot_of
 
 #: intervals of the tabulated kernel shapes in u = q^2
 TABLE_SIZE = 4096
@@ -470,7 +471,8 @@ def render(
 
     Parameters
     ----------
-    snap : a :class:`toystar.io.snapshot.Snapshot` (``toystar.load``).
+    snap : a snapshot (``toystar.load``), a snapshot file's path, or a run
+        folder for its last complete snapshot (:func:`toystar.io.output.snapshot_of`).
     field : one of :data:`FIELDS` (rho, pressure, u, speed, vx, vy, vz, h, body).
     resolution : pixels along the longer side of the image.
     extent : (x0, x1, y0, y1) in the image's axes; default the particles'
@@ -482,7 +484,7 @@ def render(
 
     Returns a :class:`Render`.
     """
-    snap = getattr(snap, "raw", snap)  # a toystar.Snapshot or the file-level record
+    snap = snapshot_of(snap)  # (a toystar.Snapshot, the file-level record, a file or a run folder)
     if field not in FIELDS:
         raise ValueError(f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}")
     if not 1 <= int(resolution) <= MAX_RESOLUTION:

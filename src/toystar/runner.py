@@ -12,8 +12,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .config import ConfigError, loads_config, parse_config, set_key
-from .io.output import RunWriter, read_diagnostics, snapshot_paths
-from .io.snapshot import SnapshotError, particles_from_snapshot, read_snapshot
+from .io.output import RunWriter, last_snapshot, read_diagnostics, snapshot_paths
+from .io.snapshot import SnapshotError, particles_from_snapshot
 from .simulation import NumericalError, Simulation
 
 
@@ -246,18 +246,6 @@ def start_run(cfg, out, overwrite=False, progress=True, desc="run"):
         sim = Simulation(cfg)
     writer = RunWriter(out, cfg)
     return sim, execute(sim, writer, desc, progress, folder=out)
-
-
-def last_snapshot(folder):
-    """The last snapshot of ``folder`` that reads completely (damaged ones are skipped)."""
-    errors = []
-    for path in reversed(snapshot_paths(folder)):
-        try:
-            return read_snapshot(path)
-        except SnapshotError as err:
-            errors.append(str(err))
-    detail = f" ({errors[0]})" if errors else ""
-    raise SnapshotError(f"{folder}: no complete snapshot to restart from{detail}")
 
 
 #: the keys in which a restart's run.toml may differ from the configuration

@@ -225,8 +225,7 @@ def _state(folder):
     """ "done" (the last snapshot is the run's end), "partial" (snapshots, not
     at the end) or "new"."""
     from .config import loads_config
-    from .io.output import snapshot_paths
-    from .runner import last_snapshot
+    from .io.output import last_snapshot, snapshot_paths
 
     if not snapshot_paths(folder):
         return "new"

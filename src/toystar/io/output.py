@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 
 from ..config import dumps_config
-from .snapshot import write_snapshot
+from .snapshot import Snapshot, SnapshotError, read_snapshot, write_snapshot
 
 DIAGNOSTIC_COLUMNS = (
     "step",
@@ -53,6 +53,34 @@ def atomic_write_text(path, text):
 def snapshot_paths(folder):
     """The snapshots of a run folder, in output order."""
     return sorted(Path(folder, "snapshots").glob("snap_*.h5"))
+
+
+def last_snapshot(folder):
+    """The last snapshot of ``folder`` that reads completely (damaged ones are skipped)."""
+    errors = []
+    for path in reversed(snapshot_paths(folder)):
+        try:
+            return read_snapshot(path)
+        except SnapshotError as err:
+            errors.append(str(err))
+    detail = f" ({errors[0]})" if errors else ""
+    raise SnapshotError(f"{folder}: no complete snapshot to restart from{detail}")
+
+
+def snapshot_of(snap) -> Snapshot:
+    """The file-level record of ``snap``: a ``toystar.Snapshot`` (its
+    ``raw``), such a record itself, or a path: a snapshot file, or a run
+    folder, standing for its last complete snapshot (as the command line's
+    SNAPSHOT arguments do). Anything else is a ``TypeError`` naming it."""
+    raw = getattr(snap, "raw", snap)
+    if isinstance(raw, Snapshot):
+        return raw
+    if isinstance(raw, str | os.PathLike):
+        return last_snapshot(raw) if Path(raw).is_dir() and snapshot_paths(raw) else read_snapshot(raw)
+    raise TypeError(
+        f"snap = {snap!r}: must be a snapshot (toystar.load), a snapshot file's path or a run folder "
+        f"(got {type(snap).__name__})"
+    )
 
 
 class RunWriter:
