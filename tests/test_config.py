@@ -157,7 +157,7 @@ CATALOGUE = [
     (_with("h_max = 1.0"), ["'h_max'", "1.0", '"adaptive"']),
     (_with('smoothing_length = "adaptive"\nh_max = -1.0'), ["'h_max'", "-1.0", "greater than 0"]),
     # a cap below the starting h (here 1.2 (pi 0.75^2 / 50)^(1/2) = 0.226) pinned every h at 1e-300
-    (_with('smoothing_length = "adaptive"\nh_max = 1e-300'), ["'h_max'", "below the largest starting h, 0.226;"]),
+    (_with('smoothing_length = "adaptive"\nh_max = 1e-300'), ["'h_max'", "below every starting h", "is 0.226"]),
     (_with('initial_conditions = "nowhere.h5"'), ["'initial_conditions'", "nowhere.h5", "replaces the [[body]]"]),
     ('dim = 2\ninitial_conditions = "nowhere.h5"\n', ["'initial_conditions'", "nowhere.h5", "no such file"]),
     (_with(replace={"[[body]]": "[[body]]\nlattice = 'hexagon'"}), ["'body[0].lattice'", "hexagonal"]),

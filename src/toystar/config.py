@@ -125,8 +125,8 @@ class RunConfig(BaseModel):
     h_max: Positive | None = Field(
         None,
         description=(
-            "cap of an adaptive h (a particle that leaves the gas keeps it; default 10 times the largest starting h,"
-            " and at least that h)"
+            "cap of an adaptive h (a particle that leaves the gas keeps it; default 10 times the largest starting h;"
+            " at least the smallest)"
         ),
     )
     dt: Any = Field(
@@ -490,10 +490,8 @@ class RunConfig(BaseModel):
         if self.adaptive_h and self.h_max is None:
             # (a runaway particle must not grow a support that spans the domain)
             self.h_max = 10.0 * self.starting_h_max()
-        elif self.adaptive_h and self.h_max < (start := self.starting_h_max()):
-            raise _KeyError(
-                "h_max", self.h_max, f"is below the largest starting h, {start:.3g}; a cap must allow that h"
-            )
+        elif self.adaptive_h and self.h_max < (start := self.resolved_h()):
+            raise _KeyError("h_max", self.h_max, f"is below every starting h (the smallest is {start:.3g})")
         if self._ic is not None and isinstance(self.smoothing_length, float):
             spacing = self._ic.spacing(self.dim)
             if not H_SPACINGS[0] <= self.smoothing_length / spacing <= H_SPACINGS[1]:
