@@ -490,7 +490,8 @@ class RunConfig(BaseModel):
         if self.adaptive_h and self.h_max is None:
             # (a runaway particle must not grow a support that spans the domain)
             self.h_max = 10.0 * self.starting_h_max()
-        elif self.adaptive_h and self.h_max < (start := self.resolved_h()):
+        elif self.adaptive_h and (self.body or self._ic is not None) and self.h_max < (start := self.resolved_h()):
+            # (a restart does not read initial_conditions: its h_max was checked when the run started)
             raise _KeyError("h_max", self.h_max, f"is below every starting h (the smallest is {start:.3g})")
         if self._ic is not None and isinstance(self.smoothing_length, float):
             spacing = self._ic.spacing(self.dim)
