@@ -247,6 +247,17 @@ def test_courant_leapfrog_energy_error_is_second_order():
     assert math.log2(errs[0] / errs[1]) > 1.6
 
 
+def test_an_overflowing_courant_step_stops_the_run_instead_of_taking_a_whole_interval():
+    # u = 1e300: |a| ~ 1e301 makes min h / |a| underflow, so the force condition
+    # gives dt = 0; that once fell back to a step of output_interval
+    cfg = _timed_collision()
+    cfg = cfg.model_copy(update={"body": [{**b.model_dump(), "internal_energy": 1e300} for b in cfg.body]})
+    sim = Simulation(cfg)
+    with pytest.raises(NumericalError, match=r"Courant step collapsed to 0 at step 0 .* arithmetic overflows"):
+        sim.advance()
+    assert sim.time == 0.0 and sim.step_number == 0
+
+
 def test_collapsing_courant_step_stops_the_run_with_the_particles_named():
     sim = Simulation(_timed_collision())
     sim.advance()

@@ -470,7 +470,9 @@ class Simulation:
         next output time or t_end (two equal steps where one would leave a
         sliver)."""
         dt = self.courant_dt()
-        if not math.isfinite(dt) or dt <= 0:
+        if math.isnan(dt) or dt <= 0.0:  # (a signal speed or force that overflowed: no step is stable)
+            self._collapsed(dt)
+        if math.isinf(dt):  # (no signal speed, force, gravity or damping to bound it)
             dt = self.cfg.output_interval
         if self._first_dt is None:
             self._first_dt = dt
@@ -486,13 +488,27 @@ class Simulation:
 
     def _collapsed(self, dt):
         p = self.p
-        ratio = p.h / np.maximum(self.signal_speeds(), 1e-300)
+        vs = self.signal_speeds()
+        ratio = p.h / np.maximum(vs, 1e-300)
         worst = np.argsort(ratio)[:5]
+        first = "" if self._first_dt is None else f" (first step {self._first_dt:.3g})"
+        if math.isnan(dt) or dt <= 0.0:
+            with np.errstate(over="ignore", invalid="ignore"):
+                a = float(np.max(np.abs(p.acc)))
+            cause = (
+                f"signal speeds (up to {float(np.max(vs)):.3g}) or accelerations (up to {a:.3g}) so large that "
+                "the step's arithmetic overflows: check the bodies' internal_energy and velocity, and k, n and the "
+                "masses"
+            )
+        else:
+            cause = (
+                "particles collapsing onto each other or a shock too strong for the resolution (raise alpha or "
+                "the particle count)"
+            )
         raise NumericalError(
-            f"the Courant step collapsed to {dt:.3g} (first step {self._first_dt:.3g}) at step {self.step_number} "
-            f"(t = {self.time:g}); smallest h / v_sig at ids {p.ids[worst].tolist()} "
-            f"(h = {p.h[worst[0]]:.3g}, v_sig = {self.signal_speeds()[worst[0]]:.3g}); likely cause: particles "
-            "collapsing onto each other or a shock too strong for the resolution (raise alpha or the particle count)"
+            f"the Courant step collapsed to {dt:.3g}{first} at step {self.step_number} (t = {self.time:g}); "
+            f"smallest h / v_sig at ids {p.ids[worst].tolist()} (h = {p.h[worst[0]]:.3g}, v_sig = "
+            f"{vs[worst[0]]:.3g}); likely cause: {cause}"
         )
 
     def step(self, dt=None):
