@@ -258,6 +258,17 @@ def test_an_overflowing_courant_step_stops_the_run_instead_of_taking_a_whole_int
     assert sim.time == 0.0 and sim.step_number == 0
 
 
+def test_a_first_courant_step_of_more_than_a_billion_steps_is_refused():
+    # u = 1e100: c ~ 1e50, dt ~ 1e-52, some 1e52 steps to t_end: a run that
+    # would never end stops at once, naming the signal speed
+    cfg = _timed_collision()
+    cfg = cfg.model_copy(update={"body": [{**b.model_dump(), "internal_energy": 1e100} for b in cfg.body]})
+    sim = Simulation(cfg)
+    with pytest.raises(NumericalError, match=r"would take [0-9.]+e\+5\d steps to t_end = 0.6 \(at most 1e\+09\)"):
+        sim.advance()
+    assert sim.step_number == 0
+
+
 def test_collapsing_courant_step_stops_the_run_with_the_particles_named():
     sim = Simulation(_timed_collision())
     sim.advance()
