@@ -247,22 +247,13 @@ def test_courant_leapfrog_energy_error_is_second_order():
     assert math.log2(errs[0] / errs[1]) > 1.6
 
 
-@pytest.mark.parametrize(
-    "u,message",
-    [
-        # u = 1e300: |a| ~ 1e301 makes min h / |a| underflow, so the force
-        # condition gives dt = 0; that once fell back to a step of output_interval
-        (1e300, r"Courant step collapsed to 0 at step 0 .* arithmetic overflows"),
-        # u = 1e100: c ~ 1e50, dt ~ 1e-52, some 1e52 steps to t_end: a run
-        # that would never end stops at once, naming the signal speed
-        (1e100, r"would take [0-9.]+e\+5\d steps to t_end = 0.6 \(at most 1e\+09\); .* signal speeds up to"),
-    ],
-)
-def test_a_courant_step_too_small_for_any_run_stops_it_before_the_first_step(u, message):
+def test_an_overflowing_courant_step_stops_the_run_instead_of_taking_a_whole_interval():
+    # u = 1e300: |a| ~ 1e301 makes min h / |a| underflow, so the force condition
+    # gives dt = 0; that once fell back to a step of output_interval
     cfg = _timed_collision()
-    cfg = cfg.model_copy(update={"body": [{**b.model_dump(), "internal_energy": u} for b in cfg.body]})
+    cfg = cfg.model_copy(update={"body": [{**b.model_dump(), "internal_energy": 1e300} for b in cfg.body]})
     sim = Simulation(cfg)
-    with pytest.raises(NumericalError, match=message):
+    with pytest.raises(NumericalError, match=r"Courant step collapsed to 0 at step 0 .* arithmetic overflows"):
         sim.advance()
     assert sim.time == 0.0 and sim.step_number == 0
 

@@ -456,9 +456,6 @@ class Simulation:
 
     #: a Courant step below this fraction of the run's first step has collapsed
     COLLAPSE = 1e-6
-    #: the most steps a time-bounded run's first Courant step may imply to
-    #: t_end (a billion steps of 100 particles: about a day on one core)
-    MAX_TIMED_STEPS = 1e9
 
     def next_output_time(self):
         """The first output time (a multiple of ``output_interval``, or
@@ -479,8 +476,6 @@ class Simulation:
             dt = self.cfg.output_interval
         if self._first_dt is None:
             self._first_dt = dt
-            if (self.cfg.t_end - self.time) / dt > self.MAX_TIMED_STEPS:
-                self._too_many_steps(dt)
         if dt < self.COLLAPSE * self._first_dt:
             self._collapsed(dt)
         target = self.next_output_time()
@@ -490,15 +485,6 @@ class Simulation:
         if 2.0 * dt > remaining:
             return 0.5 * remaining, None
         return dt, None
-
-    def _too_many_steps(self, dt):
-        vs = self.signal_speeds()
-        raise NumericalError(
-            f"the first Courant step, {dt:.3g}, would take {(self.cfg.t_end - self.time) / dt:.3g} steps to "
-            f"t_end = {self.cfg.t_end:g} (at most {self.MAX_TIMED_STEPS:.0e}); likely cause: signal speeds up to "
-            f"{float(np.max(vs)):.3g} for h down to {float(np.min(self.p.h)):.3g}: check the bodies' "
-            "internal_energy and velocity, k, n and the masses, or a shorter t_end"
-        )
 
     def _collapsed(self, dt):
         p = self.p
