@@ -104,11 +104,6 @@ class Snapshot:
         return f"<toystar.Snapshot {self.dim}D, {self.n} particles, t = {self.time:g}, step {self.step}{where}>"
 
 
-def _raw(snap):
-    """The file-level record of a public or raw snapshot."""
-    return snap.raw if isinstance(snap, Snapshot) else snap
-
-
 def load(path) -> Snapshot:
     """Read the snapshot at ``path`` (a :class:`~toystar.io.snapshot.SnapshotError` if it is not one)."""
     return Snapshot(read_snapshot(path))

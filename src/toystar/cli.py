@@ -65,14 +65,12 @@ def _count(n, noun):
 def _read_snapshot(path):
     """A SNAPSHOT argument: a snapshot file, or a run folder standing for its
     last complete snapshot (named on stderr, so that ``info``'s JSON stays clean)."""
-    from .io.output import last_snapshot, snapshot_paths
-    from .io.snapshot import read_snapshot
+    from .io.output import snapshot_of
 
-    if Path(path).is_dir() and snapshot_paths(path):
-        s = last_snapshot(path)
+    s = snapshot_of(path)
+    if Path(path).is_dir():
         click.echo(f"toystar: {path}: its last complete snapshot, {s.path}", err=True)
-        return s
-    return read_snapshot(path)
+    return s
 
 
 def _figure_path(out):
