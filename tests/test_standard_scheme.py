@@ -258,6 +258,20 @@ def test_an_overflowing_courant_step_stops_the_run_instead_of_taking_a_whole_int
     assert sim.time == 0.0 and sim.step_number == 0
 
 
+def test_a_run_whose_first_courant_step_implies_more_than_a_billion_steps_stops_before_it():
+    # u = 1e100: c ~ 1e50, dt ~ 1e-52, some 1e52 steps to t_end: run() stops
+    # at once, naming the signal speed; advance() (the benchmarks') is not bounded
+    cfg = _timed_collision()
+    cfg = cfg.model_copy(update={"body": [{**b.model_dump(), "internal_energy": 1e100} for b in cfg.body]})
+    sim = Simulation(cfg)
+    outputs = []
+    with pytest.raises(NumericalError, match=r"would take [0-9.]+e\+5\d steps to t_end = 0.6 \(at most 1e\+09\)"):
+        sim.run(on_output=lambda s: outputs.append(s.time))
+    assert sim.step_number == 0 and outputs == [0.0]
+    sim.advance()
+    assert sim.step_number == 1 and 0.0 < sim.last_dt < 1e-45
+
+
 def test_collapsing_courant_step_stops_the_run_with_the_particles_named():
     sim = Simulation(_timed_collision())
     sim.advance()

@@ -188,6 +188,7 @@ class Simulation:
         self.last_sweeps = 0  # density sweeps of the last adaptive-h solve
         self._scanned = None  # the state check made by the last step's closing kick
         self._first_dt = None
+        self._bounded = False  # (run() bounds the steps to t_end: MAX_TIMED_STEPS)
         extent = max(
             (
                 max(abs(x) for x in b.lower + b.upper)
@@ -456,6 +457,11 @@ class Simulation:
 
     #: a Courant step below this fraction of the run's first step has collapsed
     COLLAPSE = 1e-6
+    #: the most steps to t_end that :meth:`run`'s first Courant step may imply
+    #: (a billion steps of 100 particles take about a day on one core); the
+    #: benchmarks, which step a run with t_end = 1e9 a few times through
+    #: :meth:`advance`, are not bounded
+    MAX_TIMED_STEPS = 1e9
 
     def next_output_time(self):
         """The first output time (a multiple of ``output_interval``, or
@@ -476,6 +482,8 @@ class Simulation:
             dt = self.cfg.output_interval
         if self._first_dt is None:
             self._first_dt = dt
+            if self._bounded and (self.cfg.t_end - self.time) / dt > self.MAX_TIMED_STEPS:
+                self._too_many_steps(dt)
         if dt < self.COLLAPSE * self._first_dt:
             self._collapsed(dt)
         target = self.next_output_time()
@@ -485,6 +493,15 @@ class Simulation:
         if 2.0 * dt > remaining:
             return 0.5 * remaining, None
         return dt, None
+
+    def _too_many_steps(self, dt):
+        vs = self.signal_speeds()
+        raise NumericalError(
+            f"the first Courant step, {dt:.3g}, would take {(self.cfg.t_end - self.time) / dt:.3g} steps to "
+            f"t_end = {self.cfg.t_end:g} (at most {self.MAX_TIMED_STEPS:.0e}); likely cause: signal speeds up to "
+            f"{float(np.max(vs)):.3g} for h down to {float(np.min(self.p.h)):.3g}: check the bodies' "
+            "internal_energy and velocity, k, n and the masses, or a shorter t_end"
+        )
 
     def _collapsed(self, dt):
         p = self.p
@@ -608,9 +625,13 @@ class Simulation:
         step's dt for a time-bounded run); ``should_stop()`` is polled after
         each step (signal handling): when it returns true the run writes an
         output and returns early. Returns True if the run reached its end.
+        A time-bounded run whose first Courant step would take more than
+        :attr:`MAX_TIMED_STEPS` steps to ``t_end`` stops before that step
+        with a :class:`NumericalError` (a run that would never end).
         """
         if on_output and self.step_number == 0:
             on_output(self)
+        self._bounded = True  # (MAX_TIMED_STEPS)
         while not self.finished():
             regular = self.advance()
             if progress:
