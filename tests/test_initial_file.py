@@ -212,3 +212,15 @@ def test_write_initial_conditions_takes_a_line_as_n_values(tmp_path):
     with h5py.File(tmp_path / "line.h5") as f:
         np.testing.assert_array_equal(f["PartType0/Coordinates"][:], np.stack([x, 0 * x, 0 * x], axis=1))
         assert f["Header"].attrs["Dimension"][0] == 1
+
+
+def test_write_initial_conditions_failing_half_way_keeps_the_old_file(tmp_path):
+    # ids of Python objects pass the shape check; h5py refuses them once the
+    # new file is open, and the old file must come through whole
+    path = tmp_path / "ic.h5"
+    good = {"pos": np.arange(8.0).reshape(4, 2), "vel": np.zeros((4, 2)), "mass": np.ones(4)}
+    write_initial_conditions(path, **good)
+    before = path.read_bytes()
+    with pytest.raises(TypeError, match="Object dtype"):
+        write_initial_conditions(path, **good, ids=np.array([object()] * 4))
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["ic.h5"]

@@ -189,3 +189,23 @@ def test_foreign_files_are_refused(tmp_path, run_folder):
     for path, message in cases.items():
         with pytest.raises(SnapshotError, match=re.escape(message)):
             read_snapshot(path)
+
+
+def test_replacing_renames_on_success_and_keeps_the_old_file_on_any_error(tmp_path):
+    from toystar.io.atomic import replacing
+
+    path = tmp_path / "f.txt"
+    path.write_text("old")
+    with pytest.raises(KeyboardInterrupt):
+        with replacing(path) as tmp:
+            tmp.write_text("half")
+            raise KeyboardInterrupt
+    with pytest.raises(OSError, match=r"cannot write thing \(.*\): '.*f\.txt'") as err:
+        with replacing(path, "cannot write thing") as tmp:
+            tmp.write_text("half")
+            (tmp_path / "missing" / "x").write_text("")  # (FileNotFoundError)
+    assert err.value.filename == str(path) and err.value.errno == 2
+    assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["f.txt"]
+    with replacing(path) as tmp:
+        tmp.write_text("new")
+    assert path.read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["f.txt"]

@@ -17,12 +17,13 @@ bit-exact unshifted positions and are used when present).
 """
 
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
 import numpy as np
+
+from .atomic import replacing
 
 
 class InitialConditionsError(ValueError):
@@ -214,16 +215,9 @@ def write_initial_conditions(path, pos, vel, mass, u=None, h=None, ids=None, bod
             if arr.shape != (n,):
                 raise ValueError(f"{name} has shape {arr.shape}: must be ({n},), as mass")
             data[key] = arr
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with h5py.File(tmp, "w") as f:
-            if dim is not None:
-                f.create_group("Header").attrs["Dimension"] = np.array([dim], dtype=np.int32)
-            pt = f.create_group("PartType0")
-            for key, arr in data.items():
-                pt[key] = arr
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with replacing(path, "cannot write initial conditions") as tmp, h5py.File(tmp, "w") as f:
+        if dim is not None:
+            f.create_group("Header").attrs["Dimension"] = np.array([dim], dtype=np.int32)
+        pt = f.create_group("PartType0")
+        for key, arr in data.items():
+            pt[key] = arr

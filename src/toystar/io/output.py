@@ -16,6 +16,7 @@ import os
 from pathlib import Path
 
 from ..config import dumps_config
+from .atomic import replacing
 from .snapshot import Snapshot, SnapshotError, read_snapshot, write_snapshot
 
 DIAGNOSTIC_COLUMNS = (
@@ -37,17 +38,10 @@ DIAGNOSTIC_COLUMNS = (
 
 def atomic_write_text(path, text):
     """Write ``text`` to ``path`` through a temporary file, fsync and rename."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise OSError(err.errno, err.strerror, str(path)) from None  # (the file asked for, not the temporary one)
+    with replacing(path) as tmp, open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def snapshot_paths(folder):

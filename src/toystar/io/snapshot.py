@@ -28,6 +28,7 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from .atomic import replacing
 
 UNIT_NAMES = (
     "Unit mass in cgs (U_M)",
@@ -142,8 +143,6 @@ def write_snapshot(
     adiabatic_index : gamma (1 + 1/n for the polytrope).
     scheme : the SPH scheme's description for ``/HydroScheme``.
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
     n = p.n
     lo = np.zeros(3)
     box = np.ones(3)
@@ -175,12 +174,8 @@ def write_snapshot(
     for name, attr in OPTIONAL.items():
         if getattr(p, attr) is not None:
             data[name] = getattr(p, attr)
-    try:
+    with replacing(path, "cannot write snapshot") as tmp:  # (a full disk leaves no partial file behind)
         _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index, scheme)
-        os.replace(tmp, path)
-    except OSError as err:  # full disk, unwritable folder: leave no partial file behind
-        tmp.unlink(missing_ok=True)
-        raise OSError(err.errno, f"cannot write snapshot ({err.strerror or err})", str(path)) from None
 
 
 def _write(tmp, data, n, dim, box, lo, time, step, config_toml, kernel_name, adiabatic_index, scheme):
