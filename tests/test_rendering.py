@@ -119,6 +119,39 @@ def test_shepard_normalised_constant_field_is_exact(rng):
     assert np.allclose(r.grid[covered], 3.5, rtol=1e-12)
 
 
+@pytest.mark.parametrize("view", ["profile", "map", "column", "slice"])
+@pytest.mark.parametrize("value", [-3.5, 3.5])
+def test_a_constant_signed_field_renders_to_the_constant(view, value, rng):
+    """A constant velocity renders to itself wherever a particle reaches, in
+    every view, of either sign (a negative weight once read as a point
+    deposit's mark: a column of vx = -0.5 gave 1e22)."""
+    dim = {"profile": 1, "map": 2}.get(view, 3)
+    s = random_star(dim, 2000, rng)
+    s.vel[:, 0] = value
+    r = R.render(s, "vx", 64, slice="z=0.0" if view == "slice" else None)
+    covered = r.grid != 0.0
+    assert covered.mean() > 0.2
+    assert np.allclose(r.grid[covered], value, rtol=1e-12)
+
+
+def test_a_signed_field_is_the_plain_sph_sum(rng):
+    """conserve=False, normalise=False, a field of both signs: equal to the
+    brute-force sum_j (m_j / rho_j) v_j W(|X - r_j|, h_j) (2e-6 of the sum of
+    the terms' sizes, the table)."""
+    s = random_star(2, 200, rng)
+    s.vel[:, 0] = s.pos[:, 0] - 0.05
+    r = R.render(s, "vx", 40, extent=(-0.4, 0.4, -0.3, 0.3), conserve=False, normalise=False)
+    ny, nx = r.grid.shape
+    x0, x1, y0, y1 = r.extent
+    X, Y = np.meshgrid(x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx, y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny)
+    d = np.hypot(X[..., None] - s.pos[:, 0], Y[..., None] - s.pos[:, 1])
+    terms = s.mass / s.rho * s.vel[:, 0] * get_kernel("cubic").w_numpy(d, s.h, 2)
+    brute = terms.sum(axis=-1)
+    assert brute.min() < -0.1 * brute.max() < 0.0
+    # (the table's error, about 1e-6 of each term: bounded by the sum of |terms|)
+    assert (np.abs(r.grid - brute) <= 2e-6 * np.abs(terms).sum(axis=-1) + 1e-300).all()
+
+
 def test_render_does_not_depend_on_the_thread_count(rng):
     s = random_star(3, 5000, rng)
     before = numba.get_num_threads()

@@ -226,6 +226,7 @@ def _footprints(
     integral,
     box,
     scale,
+    point,
 ):
     """Per particle: the pixel box ``box[i] = (ix0, ix1, iy0, iy1)``
     (inclusive, clipped to the image; ix0 > ix1: nothing to draw) of the
@@ -236,8 +237,9 @@ def _footprints(
     :data:`EXACT_BELOW` pixels per support radius the sum is taken as its
     integral, ``integral`` h_i^power (the midpoint rule's error there is
     below 2e-6 for the compact kernels, 1e-4 for the cut Gaussian). A particle that covers no pixel
-    centre gets the one pixel that holds it (scale -w_i / area: a point
-    deposit) when conserving. ``profile``: one row of pixels (1D)."""
+    centre gets the one pixel that holds it (scale w_i / area, ``point[i]``
+    set: a point deposit) when conserving. ``profile``: one row of pixels
+    (1D). The weights w_i may have either sign (a velocity component)."""
     inv_du = (table.shape[0] - 3) / u_max
     for i in prange(px.shape[0]):
         box[i, 0] = 1
@@ -245,6 +247,7 @@ def _footprints(
         box[i, 2] = 1
         box[i, 3] = 0
         scale[i] = 0.0
+        point[i] = False
         if w[i] == 0.0 or q2[i] >= u_max:
             continue
         r = rad[i]
@@ -284,7 +287,8 @@ def _footprints(
                 box[i, 1] = cx
                 box[i, 2] = cy
                 box[i, 3] = cy
-                scale[i] = -w[i] / area
+                scale[i] = w[i] / area
+                point[i] = True
 
 
 @jit
@@ -309,7 +313,7 @@ def _strip_lists(box, nstrip, rows):
 
 
 @pjit
-def _deposit(px, py, q2, inv_h, table, u_max, x0, y0, dx, dy, box, scale, start, items, rows, grid):
+def _deposit(px, py, q2, inv_h, table, u_max, x0, y0, dx, dy, box, scale, point, start, items, rows, grid):
     """Add every particle's scale x table(u) to the pixels of its box, strip by
     strip. The strips go one at a time to whichever thread is free (a shared
     counter, as the pair-once loops' rows: toystar.sph.traversal), not in
@@ -328,13 +332,14 @@ def _deposit(px, py, q2, inv_h, table, u_max, x0, y0, dx, dy, box, scale, start,
             if s >= nstrip:
                 break
             _deposit_strip(
-                s, px, py, q2, inv_h, table, u_max, inv_du, x0, y0, dx, dy, box, scale, start, items, rows, ny, grid
-            )
+                s, px, py, q2, inv_h, table, u_max, inv_du, x0, y0, dx, dy, box, scale, point, start, items, rows,
+                ny, grid,
+            )  # fmt: skip
 
 
 @inline
 def _deposit_strip(
-    s, px, py, q2, inv_h, table, u_max, inv_du, x0, y0, dx, dy, box, scale, start, items, rows, ny, grid
+    s, px, py, q2, inv_h, table, u_max, inv_du, x0, y0, dx, dy, box, scale, point, start, items, rows, ny, grid
 ):
     """Strip ``s`` of :func:`_deposit`: its ``rows`` pixel rows from row s rows on."""
     r0 = s * rows
@@ -344,9 +349,9 @@ def _deposit_strip(
         sc = scale[i]
         lo = max(box[i, 2], r0)
         hi = min(box[i, 3], r1)
-        if sc < 0.0:  # point deposit
+        if point[i]:
             for iy in range(lo, hi + 1):
-                grid[iy, box[i, 0]] -= sc
+                grid[iy, box[i, 0]] += sc
             continue
         ih2 = inv_h[i] * inv_h[i]
         r2 = (u_max - q2[i]) / ih2  # squared radius of the support in the image plane
@@ -391,6 +396,7 @@ def scatter(px, py, w, h, table, radius, power, extent, shape, q2=None, conserve
     integral = float(np.trapezoid(t, q) * 2.0 if profile else np.trapezoid(2.0 * math.pi * q * t, q))
     box = np.empty((n, 4), dtype=np.int64)
     scale = np.empty(n)
+    point = np.empty(n, dtype=np.bool_)
     _footprints(
         px,
         py,
@@ -413,11 +419,12 @@ def scatter(px, py, w, h, table, radius, power, extent, shape, q2=None, conserve
         integral,
         box,
         scale,
+        point,
     )
     nstrip = (ny + STRIP_ROWS - 1) // STRIP_ROWS
     start, items = _strip_lists(box, nstrip, STRIP_ROWS)
     grid = np.zeros((ny, nx))
-    _deposit(px, py, q2, inv_h, table, u_max, x0, y0, dx, dy, box, scale, start, items, STRIP_ROWS, grid)
+    _deposit(px, py, q2, inv_h, table, u_max, x0, y0, dx, dy, box, scale, point, start, items, STRIP_ROWS, grid)
     return grid
 
 
