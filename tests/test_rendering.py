@@ -233,7 +233,33 @@ def test_cli_render_writes_png_and_grid(tmp_path, rng):
         res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "x.png"), *args])
         assert res.exit_code == 2 and words in res.output, (args, res.output)
     assert not (tmp_path / "x.png").exists()
+    # a view that no particle reaches is drawn, and said to be empty
+    for args, words in ((["--slice", "z=100"], "meets the plane z = 100 within x in"),
+                        (["--project", "--extent", "5", "6", "5", "6"], "meets x in [5, 6], y in [5, 6]")):  # fmt: skip
+        res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "e.png"), *args])
+        assert res.exit_code == 0 and "the render is empty" in res.output and words in res.output, res.output
+    res = CliRunner().invoke(main, ["render", str(path), "--out", str(tmp_path / "e.png"), "--slice", "z=0.0"])
+    assert res.exit_code == 0 and "empty" not in res.output
+
     # neither --project nor --slice: the column along z, as toystar animate draws a 3D run
     res = CliRunner().invoke(main, ["render", str(path), "-o", str(tmp_path / "z.png"), "--save-grid", str(grid)])
     assert res.exit_code == 0, res.output
     np.testing.assert_array_equal(np.load(grid)["grid"], data["grid"])
+
+
+@pytest.mark.parametrize("view", ["profile", "map", "column", "slice"])
+def test_reached_counts_the_particles_whose_support_meets_the_view(view, rng):
+    """Render.reached: the particles within their support radius of the
+    image's rectangle (and of a slice's plane), against a direct count."""
+    dim = {"profile": 1, "map": 2}.get(view, 3)
+    s = random_star(dim, 500, rng)
+    r = R.render(s, "rho", 32, extent=(0.1, 0.4, -0.2, 0.3), slice="z=0.2" if view == "slice" else None)
+    x0, x1, y0, y1 = r.extent
+    x, y, z = s.pos.T
+    gap2 = np.maximum(np.maximum(x0 - x, x - x1), 0.0) ** 2
+    if dim >= 2:
+        gap2 += np.maximum(np.maximum(y0 - y, y - y1), 0.0) ** 2
+    if view == "slice":
+        gap2 += (z - 0.2) ** 2
+    expected = np.count_nonzero(gap2 < (2.0 * s.h) ** 2)  # (the cubic's support, 2 h)
+    assert 0 < expected < 500 and r.reached == expected

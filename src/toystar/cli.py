@@ -273,9 +273,21 @@ def render(snapshot, field, out, project, plane, resolution, extent, log, vmin, 
     out = out or s.path.with_name(f"{s.path.stem}_{field}.png")
     render_figure(r, out, str(s.path), log=log, vmin=vmin, vmax=vmax, cmap=cmap)
     click.echo(f"toystar: wrote {out}")
+    if r.reached == 0:
+        click.echo(f"toystar: note: the render is empty: no particle's support meets {_view_of(r, s)}", err=True)
     if save_grid:
         r.save_npz(save_grid)
         click.echo(f"toystar: wrote {save_grid}")
+
+
+def _view_of(r, s):
+    """Where an empty render looked, against where the particles are."""
+    span = ", ".join(f"{'xyz'[a]} from {s.pos[:, a].min():.3g} to {s.pos[:, a].max():.3g}" for a in range(s.dim))
+    x0, x1, y0, y1 = r.extent
+    a, b = r.axes
+    where = f"{'xyz'[a]} in [{x0:.3g}, {x1:.3g}]" + (f", {'xyz'[b]} in [{y0:.3g}, {y1:.3g}]" if b is not None else "")
+    plane = f"the plane {r.plane[len('slice ') :]} within " if r.kind == "slice" else ""
+    return f"{plane}{where} (the particles: {span})"
 
 
 @main.command()

@@ -116,7 +116,9 @@ class Render:
     """A rendered field: ``grid`` (ny, nx), row 0 at the bottom (y0), and
     ``extent`` (x0, x1, y0, y1) of the pixel edges (matplotlib's imshow
     extent with ``origin="lower"``); ``axes`` the position components along
-    x and y of the image (1D: (0, None))."""
+    x and y of the image (1D: (0, None)); ``reached`` the number of
+    particles whose support meets the image (and the plane of a slice): 0
+    for an empty render."""
 
     grid: np.ndarray
     extent: tuple
@@ -127,6 +129,7 @@ class Render:
     axes: tuple
     time: float = 0.0
     plane: str = ""
+    reached: int = 0
 
     @property
     def pixel_area(self):
@@ -552,6 +555,10 @@ def render(
         d = (extent[1] - extent[0]) / shape[1]
         extent = (extent[0], extent[1], -0.5 * d, 0.5 * d)
     conserve = (kind != "slice") if conserve is None else bool(conserve)
+    gap2 = np.maximum(np.maximum(extent[0] - px, px - extent[1]), 0.0) ** 2  # (squared distance to the image)
+    if dim >= 2:
+        gap2 += np.maximum(np.maximum(extent[2] - py, py - extent[3]), 0.0) ** 2
+    reached = np.count_nonzero(gap2 / (h * h) + (0.0 if q2 is None else q2) < radius * radius)
     if kind == "column":
         table = kernel_table(kern, 3, radius, column=True)
         power = 2
@@ -586,5 +593,5 @@ def render(
             label = f"mass-weighted {label}"
     return Render(
         grid=grid, extent=extent, field=field, kind=kind, label=f"{label} ${symbol}$", units=units, axes=ax,
-        time=float(snap.time), plane=plane,
+        time=float(snap.time), plane=plane, reached=int(reached),
     )  # fmt: skip
