@@ -132,6 +132,9 @@ def test_a_constant_signed_field_renders_to_the_constant(view, value, rng):
     covered = r.grid != 0.0
     assert covered.mean() > 0.2
     assert np.allclose(r.grid[covered], value, rtol=1e-12)
+    # the pixels no particle covers are known, and drawn blank (NaN)
+    assert np.array_equal(r.covered, covered) and np.isnan(r.shown()[~covered]).all()
+    assert R.render(s, "rho", 64, slice="z=0.0" if view == "slice" else None).covered is None
 
 
 def test_a_signed_field_is_the_plain_sph_sum(rng):
@@ -263,3 +266,12 @@ def test_reached_counts_the_particles_whose_support_meets_the_view(view, rng):
         gap2 += (z - 0.2) ** 2
     expected = np.count_nonzero(gap2 < (2.0 * s.h) ** 2)  # (the cubic's support, 2 h)
     assert 0 < expected < 500 and r.reached == expected
+
+
+def test_colour_scale_leaves_out_the_pixels_no_particle_covers():
+    from toystar.plotting.maps import colour_norm
+
+    norm = colour_norm([np.array([np.nan, -2.0, 3.0]), np.array([np.nan])])
+    assert (norm.vmin, norm.vmax) == (-2.0, 3.0)
+    norm = colour_norm([np.full(4, np.nan)])
+    assert (norm.vmin, norm.vmax) == (0.0, 1.0)

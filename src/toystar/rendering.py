@@ -69,12 +69,14 @@ AXES = {"x": 0, "y": 1, "z": 2}
 @dataclass(frozen=True)
 class Field:
     """A renderable particle field: how to get it from a snapshot, its
-    symbol and its code units as (mass, length, time) exponents in ``dim``."""
+    name in words, its symbol (TeX, "" for none) and its code units as
+    (mass, length, time) exponents in ``dim``."""
 
     name: str
     symbol: str
     units: object  # callable dim -> (M, L, T) exponents
     get: object  # callable snapshot -> (N,) array
+    label: str = ""
 
 
 def _speed(s):
@@ -88,15 +90,15 @@ def _u(s):
 
 
 FIELDS = {
-    "rho": Field("rho", r"\rho", lambda d: (1, -d, 0), lambda s: s.rho),
-    "pressure": Field("pressure", "P", lambda d: (1, 2 - d, -2), lambda s: s.pressure),
-    "u": Field("u", "u", lambda d: (0, 2, -2), _u),
-    "speed": Field("speed", "|v|", lambda d: (0, 1, -1), _speed),
-    "vx": Field("vx", "v_x", lambda d: (0, 1, -1), lambda s: s.vel[:, 0]),
-    "vy": Field("vy", "v_y", lambda d: (0, 1, -1), lambda s: s.vel[:, 1]),
-    "vz": Field("vz", "v_z", lambda d: (0, 1, -1), lambda s: s.vel[:, 2]),
-    "h": Field("h", "h", lambda d: (0, 1, 0), lambda s: s.h),
-    "body": Field("body", "body", lambda d: (0, 0, 0), lambda s: s.body.astype(np.float64)),
+    "rho": Field("rho", r"\rho", lambda d: (1, -d, 0), lambda s: s.rho, "density"),
+    "pressure": Field("pressure", "P", lambda d: (1, 2 - d, -2), lambda s: s.pressure, "pressure"),
+    "u": Field("u", "u", lambda d: (0, 2, -2), _u, "specific internal energy"),
+    "speed": Field("speed", "|v|", lambda d: (0, 1, -1), _speed, "speed"),
+    "vx": Field("vx", "v_x", lambda d: (0, 1, -1), lambda s: s.vel[:, 0], "velocity"),
+    "vy": Field("vy", "v_y", lambda d: (0, 1, -1), lambda s: s.vel[:, 1], "velocity"),
+    "vz": Field("vz", "v_z", lambda d: (0, 1, -1), lambda s: s.vel[:, 2], "velocity"),
+    "h": Field("h", "h", lambda d: (0, 1, 0), lambda s: s.h, "smoothing length"),
+    "body": Field("body", "", lambda d: (0, 0, 0), lambda s: s.body.astype(np.float64), "body"),
 }
 
 
@@ -118,7 +120,10 @@ class Render:
     extent with ``origin="lower"``); ``axes`` the position components along
     x and y of the image (1D: (0, None)); ``reached`` the number of
     particles whose support meets the image (and the plane of a slice): 0
-    for an empty render."""
+    for an empty render; ``covered`` (a normalised field, or a column's
+    mass-weighted mean) the pixels where the normalisation is positive: the
+    grid holds 0 at the others, where no particle says what the field is
+    (:meth:`shown` makes them NaN, as the figures draw them)."""
 
     grid: np.ndarray
     extent: tuple
@@ -130,6 +135,11 @@ class Render:
     time: float = 0.0
     plane: str = ""
     reached: int = 0
+    covered: np.ndarray | None = None
+
+    def shown(self):
+        """The grid with NaN where no particle covers a normalised field."""
+        return self.grid if self.covered is None else np.where(self.covered, self.grid, np.nan)
 
     @property
     def pixel_area(self):
@@ -142,10 +152,12 @@ class Render:
         return float(self.grid.sum() * self.pixel_area)
 
     def save_npz(self, path):
-        """Write ``grid`` and ``extent`` (and the field, kind, label, units) to ``path``."""
+        """Write ``grid`` and ``extent`` (and the field, kind, label, units, and
+        ``covered`` where the field is normalised) to ``path``."""
+        extra = {} if self.covered is None else {"covered": self.covered}
         np.savez(
             path, grid=self.grid, extent=np.array(self.extent), field=self.field, kind=self.kind, units=self.units,
-            label=self.label, time=self.time,
+            label=self.label, time=self.time, **extra,
         )  # fmt: skip
 
 
@@ -566,32 +578,34 @@ def render(
         table = kernel_table(kern, dim, radius)
         power = dim
     vol = m / rho
+    covered = None
     if kind == "column":
         if field == "rho":
             grid = scatter(px, py, m, h, table, radius, power, extent, shape, conserve=conserve)
         else:  # mass-weighted mean along the line of sight
             num = scatter(px, py, m * values, h, table, radius, power, extent, shape, conserve=conserve)
             den = scatter(px, py, m, h, table, radius, power, extent, shape, conserve=conserve)
-            grid = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+            covered = den > 0
+            grid = np.divide(num, den, out=np.zeros_like(num), where=covered)
     else:
         weights = m if field == "rho" else vol * values
         prof = kind == "profile"
         grid = scatter(px, py, weights, h, table, radius, power, extent, shape, q2=q2, conserve=conserve, profile=prof)
         if normalise:
             den = scatter(px, py, vol, h, table, radius, power, extent, shape, q2=q2, conserve=conserve, profile=prof)
-            grid = np.divide(grid, den, out=np.zeros_like(grid), where=den > 0)
+            covered = den > 0
+            grid = np.divide(grid, den, out=np.zeros_like(grid), where=covered)
     mexp, lexp, texp = fdef.units(dim)
     if kind == "column" and field == "rho":
         symbol, units = r"\Sigma", units_label(1, -2, 0)
         label = "column density"
     else:
         symbol, units = fdef.symbol, units_label(mexp, lexp, texp)
-        label = {"rho": "density", "pressure": "pressure", "u": "specific internal energy", "speed": "speed"}.get(
-            field, field
-        )
+        label = fdef.label
         if kind == "column":
             label = f"mass-weighted {label}"
+    label = f"{label} ${symbol}$" if symbol else label
     return Render(
-        grid=grid, extent=extent, field=field, kind=kind, label=f"{label} ${symbol}$", units=units, axes=ax,
-        time=float(snap.time), plane=plane, reached=int(reached),
+        grid=grid, extent=extent, field=field, kind=kind, label=label, units=units, axes=ax,
+        time=float(snap.time), plane=plane, reached=int(reached), covered=covered,
     )  # fmt: skip

@@ -13,30 +13,36 @@ AXIS_NAMES = "xyz"
 def colour_norm(grids, log=False, vmin=None, vmax=None):
     """One colour scale for one or many grids (a movie keeps it fixed): the
     largest value, and for a log scale 1e-4 of it (zeros then show as the
-    background)."""
-    top = max(float(np.nanmax(g)) for g in grids) if vmax is None else float(vmax)
+    background). NaNs (pixels no particle covers) are left out; grids of
+    nothing else give the scale 0 to 1."""
+    finite = [g[np.isfinite(g)] for g in grids]
+    finite = [g for g in finite if g.size]
+    top = (max(float(g.max()) for g in finite) if finite else 1.0) if vmax is None else float(vmax)
     if log:
         top = top if top > 0 else 1.0
         low = top * 1e-4 if vmin is None else float(vmin)
         return LogNorm(vmin=low, vmax=top, clip=True)
-    low = min(float(np.nanmin(g)) for g in grids) if vmin is None else float(vmin)
+    low = (min(float(g.min()) for g in finite) if finite else 0.0) if vmin is None else float(vmin)
     return Normalize(vmin=low, vmax=top if top > low else low + 1.0)
 
 
 def draw_render(ax, r, norm, cmap="magma", colorbar=True):
-    """Draw Render ``r`` on ``ax``; returns the image (or line) artist."""
+    """Draw Render ``r`` on ``ax``; returns the image (or line) artist.
+    Pixels that no particle covers (a normalised field) are left blank: the
+    background, or a gap in a profile's line."""
+    grid = r.shown()
     if r.kind == "profile":
         x0, x1 = r.extent[:2]
-        nx = r.grid.shape[1]
+        nx = grid.shape[1]
         x = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
-        (art,) = ax.plot(x, r.grid[0], color="tab:blue")
+        (art,) = ax.plot(x, grid[0], color="tab:blue")
         ax.set_xlabel("x")
         ax.set_ylabel(f"{r.label} [{r.units}]")
         if isinstance(norm, LogNorm):
             ax.set_yscale("log")
         ax.set_ylim(norm.vmin, norm.vmax * 1.05)
         return art
-    g = np.where(r.grid > 0, r.grid, np.nan) if isinstance(norm, LogNorm) else r.grid
+    g = np.where(grid > 0, grid, np.nan) if isinstance(norm, LogNorm) else grid
     art = ax.imshow(g, origin="lower", extent=r.extent, norm=norm, cmap=cmap, interpolation="nearest")
     ax.set_facecolor("black")
     ax.set_aspect("equal")
@@ -51,7 +57,7 @@ def draw_render(ax, r, norm, cmap="magma", colorbar=True):
 def render_figure(r, path, title="", log=False, vmin=None, vmax=None, cmap="magma", dpi=150):
     """Write Render ``r`` as a PNG at ``path`` (code units on the axes and the colour bar)."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0) if r.kind == "profile" else (6.4, 5.6))
-    draw_render(ax, r, colour_norm([r.grid], log, vmin, vmax), cmap)
+    draw_render(ax, r, colour_norm([r.shown()], log, vmin, vmax), cmap)
     parts = [title] if title else []
     parts.append(f"t = {r.time:.4g}" + (f", {r.plane}" if r.plane else ""))
     ax.set_title("\n".join(parts), fontsize=10)

@@ -210,13 +210,13 @@ def write_movie(
             res = resolution or int(max(frame_box[2] * width, frame_box[3] * height))
             kw = {"project": project} if project is not None else ({"slice": plane} if plane is not None else {})
             # the colour scale of the whole run: one coarse pass for the range, then the frames
-            top = []
-            bottom = []
+            ranges = []
             for p in paths:
-                g = render(load(p), field, max(64, res // 4), extent, **kw).grid
-                top.append(float(np.nanmax(g)))
-                bottom.append(float(np.nanmin(g)))
-            norm = colour_norm([np.array([min(bottom), max(top)])], log)
+                g = render(load(p), field, max(64, res // 4), extent, **kw).shown()
+                g = g[np.isfinite(g)]
+                if g.size:
+                    ranges += [float(g.min()), float(g.max())]
+            norm = colour_norm([np.array(ranges)], log)
             art = None
             for p in draw:
                 s = load(p)
@@ -236,7 +236,7 @@ def write_movie(
                     if resolution is None:  # render at the image's own pixels from now on
                         res = min(max(blit.shape), MAX_RENDER)
                         r = render(s, field, res, extent, **kw)
-                writer.add(blit.frame(r.grid, label, width, height))
+                writer.add(blit.frame(r.shown(), label, width, height))
         else:
             rho_top = max(float(np.nanmax(load(p).rho)) for p in paths)
             cax.set_visible(False)
