@@ -165,3 +165,30 @@ def test_ffmpeg_says_nothing_on_the_terminal(run2d, tmp_path):
     )
     assert r.returncode == 0 and "2 frames" in r.stdout, r.stderr
     assert r.stderr == "", r.stderr
+
+
+def _points(pos):
+    from types import SimpleNamespace
+
+    pos = np.asarray(pos, dtype=float)
+    full = np.zeros((len(pos), 3))
+    full[:, : pos.shape[1]] = pos
+    return SimpleNamespace(pos=full, dim=pos.shape[1])
+
+
+def test_particle_panels_frame_the_particles():
+    """figures._limits: a star about the origin keeps the report's frame, at
+    least the unit square, 5% wider than the particles (1.05 x max(|x|, 1));
+    a body elsewhere (a box from 2 to 3) is framed where it is, not with
+    the origin."""
+    from toystar.plotting.figures import _limits
+
+    star = _points([[-0.7, 0.1], [0.75, -0.2], [0.0, 0.7]])
+    assert _limits([star]) == (0.0, 0.0, 1.05)
+    collision = _points([[-1.75, 0.0], [1.75, 0.5], [0.0, -0.5]])
+    assert _limits([collision]) == (0.0, 0.0, pytest.approx(1.05 * 1.75))
+    box = _points([[2.0, 2.0], [3.0, 2.5]])
+    cx, cy, half = _limits([box, _points([[2.0, 2.0], [3.0, 3.0]])])
+    assert (cx, cy, half) == (2.5, 2.5, pytest.approx(0.525))
+    line = _points([[5.0], [7.0]])
+    assert _limits([line]) == (6.0, 0.0, pytest.approx(1.05))

@@ -17,8 +17,18 @@ BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", 
 
 
 def _limits(snaps):
-    lim = max(float(np.abs(s.pos[:, :2]).max()) for s in snaps)
-    return 1.05 * max(lim, 1.0)
+    """One square frame for every panel, (centre x, centre y, half-width):
+    where the particles' bounding box over all ``snaps`` holds the origin
+    (a star about it, the report's figures), the square about the origin
+    out to 1.05 max(|x|, 1); elsewhere that box's own square, 5% wider."""
+    dims = min(2, snaps[0].dim)
+    lo = np.min([s.pos[:, :dims].min(0) for s in snaps], axis=0)
+    hi = np.max([s.pos[:, :dims].max(0) for s in snaps], axis=0)
+    if np.all(lo <= 0.0) and np.all(hi >= 0.0):
+        return 0.0, 0.0, 1.05 * max(float(np.abs([lo, hi]).max()), 1.0)
+    mid = np.append(0.5 * (lo + hi), 0.0)
+    half = 0.5 * float((hi - lo).max())
+    return float(mid[0]), float(mid[1]), 1.05 * (half if half > 0.0 else 1.0)
 
 
 def _xy(snap):
@@ -33,12 +43,15 @@ def _colours(snap):
 
 
 def _draw(ax, snap, lim, ylim=None):
+    cx, cy, half = lim
     xy = _xy(snap)
     art = ax.scatter(xy[:, 0], xy[:, 1], s=4, linewidths=0, **_colours(snap))
-    ax.set_xlim(-lim, lim)
+    ax.set_xlim(cx - half, cx + half)
+    ax.set_xlabel("x", fontsize=8, labelpad=1)
     if snap.dim > 1:
-        ax.set_ylim(-lim, lim)
+        ax.set_ylim(cy - half, cy + half)
         ax.set_aspect("equal")
+        ax.set_ylabel("y", fontsize=8, labelpad=1)
     else:
         ax.set_ylim(0, ylim or 1.1 * float(snap.rho.max()))
         ax.set_ylabel(r"$\rho$")
@@ -65,7 +78,7 @@ def particle_panels(snaps, path, title="", n_panels=6):
     """
     chosen = _load(_pick(snaps, n_panels))
     lim = _limits(chosen)
-    cols = 3
+    cols = min(3, len(chosen))  # (one snapshot: one panel, not a row of three)
     rows = int(np.ceil(len(chosen) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
     for ax, snap in zip(axes.flat, chosen, strict=False):
