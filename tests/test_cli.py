@@ -51,9 +51,26 @@ def test_run_writes_snapshots_diagnostics_and_figures(small_run):
     assert [read_snapshot(s).step for s in snaps] == [0, 5, 10, 15, 20]
     rows = read_diagnostics(out)
     assert [r["step"] for r in rows] == [0, 5, 10, 15, 20]
-    for name in ("particles.png", "animation.gif", "movie.mp4", "density_profile.png"):
+    for name in ("particles.png", "animation.gif", "movie.mp4", "density_profile.png", "energy.png"):
         assert (out / "figures" / name).stat().st_size > 1000
     assert (out / "run.toml").exists()
+
+
+def test_energy_history_draws_the_diagnostics(small_run, tmp_path):
+    """figures.energy_history: the series drawn are the diagnostics' columns,
+    and the total's relative change is (E - E_0) / |E_0| of diagnostics.csv."""
+    from toystar.plotting.figures import energy_history
+
+    _, out = small_run
+    rows = read_diagnostics(out)
+    drawn = energy_history(out, tmp_path / "e.png")
+    assert (tmp_path / "e.png").stat().st_size > 10_000
+    e = np.array([r["total"] for r in rows])
+    np.testing.assert_array_equal(drawn["time"], [r["time"] for r in rows])
+    np.testing.assert_array_equal(drawn["kinetic"], [r["kinetic"] for r in rows])
+    np.testing.assert_allclose(drawn["change"], e / abs(e[0]) - np.sign(e[0]), rtol=0, atol=1e-15)
+    assert drawn["change"][-1] < -1e-3  # (the report's damping takes energy out)
+    assert energy_history(tmp_path, tmp_path / "none.png") is None  # (no diagnostics.csv)
 
 
 def test_refuses_to_clobber_another_run(small_run):

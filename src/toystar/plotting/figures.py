@@ -11,6 +11,7 @@ import numpy as np  # noqa: E402
 
 from ..analysis import radii_from_centre  # noqa: E402
 from ..exact.polytrope import density_profile  # noqa: E402
+from ..io.output import read_diagnostics  # noqa: E402
 from ..io.snapshot import read_snapshot  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
@@ -139,6 +140,35 @@ def figure4(items, path):
     plt.close(fig)
 
 
+def energy_history(folder, path, title=""):
+    """The energies of ``folder/diagnostics.csv`` against time: kinetic,
+    thermal, potential and total above, and below the total's relative
+    change (E - E_0) / |E_0| (damping takes energy out; without it, the
+    integrator's error). Writes a PNG to ``path``; returns the series
+    drawn, or None where the run has fewer than two rows."""
+    rows = read_diagnostics(folder)
+    if len(rows) < 2:
+        return None
+    t = np.array([r["time"] for r in rows])
+    series = {k: np.array([r[k] for r in rows]) for k in ("kinetic", "thermal", "potential", "total")}
+    e0 = series["total"][0]
+    change = (series["total"] - e0) / (abs(e0) if e0 != 0.0 else 1.0)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True, height_ratios=(2, 1))
+    for (k, v), style in zip(series.items(), ("-", "-", "-", "k-"), strict=True):
+        top.plot(t, v, style, label=k, lw=1.2)
+    top.set_ylabel("energy")
+    top.legend(fontsize=8, ncol=4, loc="best")
+    top.set_title(title, fontsize=9)
+    bottom.plot(t, change, "k-", lw=1.2)
+    bottom.axhline(0.0, color="0.7", lw=0.8)
+    bottom.set_ylabel(r"$(E - E_0) / |E_0|$" if e0 != 0.0 else r"$E - E_0$")
+    bottom.set_xlabel("t")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return {"time": t, **series, "change": change}
+
+
 def run_figures(folder, snaps, cfg, g, name):
     """All figures of one run into ``folder/figures``; returns the paths written.
 
@@ -156,6 +186,8 @@ def run_figures(folder, snaps, cfg, g, name):
     # run's kernel (1D: the particles), 1280 x 720, every snapshot
     write_movie(_pick(paths, 100), written[1], size=(720, 720), title=name)
     write_movie(paths, written[2], field="rho" if cfg.dim >= 2 else None, title=name)
+    if energy_history(folder, out / "energy.png", name) is not None:
+        written.append(out / "energy.png")
     if len(cfg.body) == 1 and cfg.gravity == "equilibrium":
         written.append(out / "density_profile.png")
         density_profile_plot(_load(snaps[-1:])[0], g, cfg.body[0].radius, cfg.k, cfg.n, written[-1], name)
