@@ -98,6 +98,10 @@ def same_run(a, b):
         ),
         ('base = "base.toml"\n[[axis]]\nkey = "body[2].mass"\nvalues = [1.0]\n', "there is no body 2"),
         ('base = "base.toml"\n[[axis]]\nkey = "colour"\nvalues = [1]\n', "unknown key 'colour'"),
+        (
+            'base = "base.toml"\n[[axis]]\nkey = "n"\nvalues = [1.0, 1.5, 1]\n[[axis]]\nkey = "k"\nvalues = [0.1]\n',
+            "run 2 (n = 1, k = 0.1) repeats run 0: an axis gives a value twice",
+        ),
     ],
 )
 def test_invalid_sweep_files_are_refused_before_anything_runs(tmp_path, text, words):
@@ -141,10 +145,14 @@ def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path
         ({"n": []}, "product", "axis 'n' = []: values must be a non-empty list"),
         ({"n": [1.0]}, "outer", 'allowed: "product", "zip"'),
         ({"n": [1.0, 2.0], "k": [0.1]}, "zip", "equal length (n: 2, k: 1)"),
+        ({"body[0].velocity": [[1, 0], [1.0, 0.0]]}, "product", "run 1 (body[0].velocity = [1.0, 0.0]) repeats run 0"),
+        ({"n": [1.0, 1.0], "k": [0.1, 0.1]}, "zip", "run 1 (n = 1.0, k = 0.1) repeats run 0"),
     ]:
         with pytest.raises(SweepError) as err:
             toystar.parameter_sweep(load_config(base), tmp_path / "out", axes=axes, combine=combine)
         assert words in str(err.value)
+    # zip pairs: one axis may repeat a value where another differs
+    assert len(sweep_of(base, {"n": [1.0, 1.0], "k": [0.1, 0.2]}, combine="zip").runs) == 2
     with pytest.raises(SweepError, match="workers = 0: must be at least 1"):
         toystar.parameter_sweep(path, tmp_path / "out", workers=0)
     assert not (tmp_path / "out").exists()
@@ -158,6 +166,7 @@ def test_the_api_plans_the_sweep_files_runs_from_a_config_or_a_run_file(tmp_path
         (["--axis", "n=[1.0, -3.0]"], "run 1 (n = -3.0) is invalid: base.toml with n = -3.0: key 'n'"),
         (["--axis", "n=[1.0]", "--axis", "k=[0.1, 0.2]", "--zip"], "equal length (n: 1, k: 2)"),
         (["--zip"], "--zip pairs the values of --axis options"),
+        (["--axis", "n=[1.0]", "--axis", "n=[1.5]"], "--axis n=... is given 2 times: give each key once"),
     ],
 )
 def test_axes_on_the_command_line_are_validated_before_anything_runs(tmp_path, args, words):
@@ -170,6 +179,21 @@ def test_axes_on_the_command_line_are_validated_before_anything_runs(tmp_path, a
     res = CliRunner().invoke(main, ["sweep", str(base), *args, "--out", str(tmp_path / "out")])
     assert res.exit_code == 2 and words in res.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_local_cluster_starts_at_most_one_worker_a_core_and_a_run():
+    from toystar.sweep import _client
+
+    said = []
+    client, cluster = _client(1000, tasks=1, echo=said.append)
+    try:
+        assert len(client.scheduler_info()["workers"]) == 1
+    finally:
+        client.close()
+        cluster.close()
+    assert said == [
+        f"toystar: workers = 1000 asked for; starting 1, at most one a core ({os.cpu_count()} here) and one a run (1)"
+    ]
 
 
 def test_a_run_that_blows_up_is_a_failed_row_not_a_retried_task(tmp_path, monkeypatch):

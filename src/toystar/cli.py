@@ -42,11 +42,17 @@ def _guarded(fn):
 
 def _settings(settings, option="--set"):
     """The ``--set KEY=VALUE`` (or ``--axis``) options as a dict (a key given
-    twice: the last). A file given on the command line (initial_conditions)
-    is relative to the working directory, not to the run file."""
+    twice: the last for --set; refused for --axis, whose values would be
+    lost). A file given on the command line (initial_conditions) is
+    relative to the working directory, not to the run file."""
     from .config import parse_setting
 
-    out = dict(parse_setting(text, option) for text in settings)
+    pairs = [parse_setting(text, option) for text in settings]
+    keys = [k for k, _ in pairs]
+    if option == "--axis" and len(set(keys)) < len(keys):
+        key = next(k for k in keys if keys.count(k) > 1)
+        _fail(f"--axis {key}=... is given {keys.count(key)} times: give each key once, with all its values")
+    out = dict(pairs)
     if "initial_conditions" in out:
         ic = out["initial_conditions"]
         out["initial_conditions"] = [_cwd_path(v) for v in ic] if isinstance(ic, list) else _cwd_path(ic)
@@ -409,7 +415,12 @@ def report(folder):
 @click.option(
     "--out", "-o", "out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder."
 )
-@click.option("--workers", type=int, default=None, help="Worker processes of a local cluster (default: the cores).")
+@click.option(
+    "--workers",
+    type=int,
+    default=None,
+    help="Worker processes of a local cluster (default: the cores; at most the cores and the runs).",
+)
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Run on this dask scheduler instead.")
 @click.option("--overwrite", is_flag=True, help="Start afresh (default: skip finished runs, continue the others).")
 @click.option(

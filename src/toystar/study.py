@@ -94,7 +94,7 @@ def run_study(name, out, overwrite=False, progress=True, make_figures=True, log=
 
         from .sweep import _client, with_threads, worker_threads
 
-        client, cluster = _client(workers)
+        client, cluster = _client(workers, tasks=len(files), echo=log)
         try:
             threads = worker_threads(client)
             futures = {

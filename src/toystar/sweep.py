@@ -17,8 +17,9 @@ keys set (:func:`toystar.config.set_key`), validated before anything runs,
 written to ``DIR/runs/NAME/run.toml`` and run there as an ordinary,
 restartable run folder.
 
-Runs go to a ``distributed.LocalCluster`` of worker processes (one run per
-worker at a time; each run's compiled loops get cores / workers threads) or
+Runs go to a ``distributed.LocalCluster`` of worker processes (at most one
+a core and one a run; one run per worker at a time; each run's compiled
+loops get cores / workers threads) or
 to an existing scheduler. A run is a task that starts its folder afresh,
 continues it from its last snapshot (a worker killed mid-run, or an earlier
 sweep stopped part-way), or returns at once when it has finished: dask
@@ -135,14 +136,32 @@ def make_sweep(base_data, base_name, base_dir, axes, combine="product", path="sw
     lists = [v for _, v in axes]
     combos = itertools.product(*lists) if combine == "product" else zip(*lists, strict=True)
     sweep = Sweep(path, base, combine, list(axes))
+    seen = {}
     for index, combo in enumerate(combos):
         values = dict(zip(keys, combo, strict=True))
+        same = seen.setdefault(_as_key(combo), index)
+        if same != index:
+            raise SweepError(
+                f"{path}: run {index} ({overrides_label(values)}) repeats run {same}: an axis gives a value twice "
+                "(the two runs would be identical)"
+            )
         try:
             cfg = with_overrides(base_data, values, base_name, base_dir)
         except ConfigError as err:
             raise SweepError(f"{path}: run {index} ({overrides_label(values)}) is invalid: {err}") from None
         sweep.runs.append((run_name(index, values), values, cfg))
     return sweep
+
+
+def _as_key(value):
+    """A hashable form of an axis value in which equal values are equal (1 and 1.0 alike)."""
+    if isinstance(value, list | tuple):
+        return tuple(_as_key(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((k, _as_key(v)) for k, v in value.items()))
+    if isinstance(value, bool):
+        return ("bool", value)
+    return float(value) if isinstance(value, int | float) else value
 
 
 def sweep_of(base, axes, combine="product") -> Sweep:
@@ -308,16 +327,23 @@ def worker_threads(client, scheduler=None):
     return max(1, (os.cpu_count() or 1) // n)
 
 
-def _client(workers=None, scheduler=None):
+def _client(workers=None, scheduler=None, tasks=None, echo=None):
     """A dask client: to ``scheduler``, or to a new LocalCluster of
-    ``workers`` processes (default: the cores) with one thread each."""
+    ``workers`` processes (default: the cores) with one thread each, at
+    most one a core and one a task (``tasks``, where known): more would
+    only share the cores, or wait idle, and each holds its own compiled
+    loops. A cap below what ``workers`` asked for is said through ``echo``."""
     import dask
     from distributed import Client, LocalCluster
 
     dask.config.set({"distributed.scheduler.allowed-failures": 5, "distributed.worker.daemon": False})
     if scheduler is not None:
         return Client(scheduler, timeout="30s"), None
-    n = workers or os.cpu_count() or 1
+    cores = os.cpu_count() or 1
+    n = min(workers or cores, cores, tasks or cores)
+    if workers is not None and n < workers and echo is not None:
+        why = f"one a core ({cores} here)" + (f" and one a run ({tasks})" if tasks is not None else "")
+        echo(f"toystar: workers = {workers} asked for; starting {n}, at most {why}")
     # (each task caps its runs' threads itself, with_threads / run_task: an environment variable
     # would reach numba too late in a spawned worker, and changing it later breaks numba's compiler)
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
@@ -333,7 +359,7 @@ def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    client, cluster = _client(workers, scheduler)
+    client, cluster = _client(workers, scheduler, len(sweep.runs), echo)
     try:
         threads = worker_threads(client, scheduler)
         folders = prepare(sweep, out, overwrite, threads)

@@ -404,7 +404,7 @@ def run_suite(quick=False, out=None, echo=print, groups=None, workers=None):
     if workers:
         from .sweep import _client
 
-        client, cluster = _client(workers)
+        client, cluster = _client(workers, echo=echo)
         _EXECUTOR = client
         try:
             return run_suite(quick, out, echo, groups)
