@@ -230,6 +230,8 @@ def test_restart_names_what_changed_and_refuses_an_end_already_past(tmp_path):
     text = run_file.read_text()
     for end, words in (
         ({"steps": 6}, "steps = 6: the run is at step 10 already; give more steps"),
+        # (below output_every = 5 too: the end is blamed, not output_every)
+        ({"steps": 3}, "steps = 3: the run is at step 10 already; give more steps"),
         ({"t_end": 2.0}, "this run has a fixed dt; its end is steps"),
         ({"steps": 0}, "steps"),
     ):

@@ -254,6 +254,14 @@ def start_run(cfg, out, overwrite=False, progress=True, desc="run"):
 END_KEYS = ("steps", "t_end")
 
 
+def _check_end(key, value, snap):
+    """A restart's end (``steps`` or ``t_end``) must not lie before the snapshot it goes on from."""
+    if key == "t_end" and isinstance(value, int | float) and value < snap.time:
+        raise ConfigError(f"t_end = {value!r}: the run is at t = {snap.time:.6g} already; give a later t_end")
+    if key == "steps" and isinstance(value, int) and value < snap.step:
+        raise ConfigError(f"steps = {value}: the run is at step {snap.step} already; give more steps")
+
+
 def restart_run(folder, progress=True, steps=None, t_end=None):
     """Continue the run stored in ``folder`` from its last complete snapshot.
 
@@ -287,13 +295,11 @@ def restart_run(folder, progress=True, steps=None, t_end=None):
         if set(end) != {key}:
             kind = 'dt = "courant"' if cfg.timed else "a fixed dt"
             raise ConfigError(f"{given}: this run has {kind}; its end is {key}")
+        _check_end(key, end[key], snap)  # (before the run file's own checks, which would blame output_every)
         data = cfg.to_dict()
         set_key(data, key, end[key])
         cfg = parse_config(data, f"{run_file} with {given}", base=cfg._base, read_files=False)
-    if cfg.timed and cfg.t_end < snap.time:
-        raise ConfigError(f"t_end = {cfg.t_end!r}: the run is at t = {snap.time:.6g} already; give a later t_end")
-    if not cfg.timed and cfg.steps < snap.step:
-        raise ConfigError(f"steps = {cfg.steps}: the run is at step {snap.step} already; give more steps")
+    _check_end("t_end" if cfg.timed else "steps", cfg.t_end if cfg.timed else cfg.steps, snap)
     if snap.acc is None:
         raise SnapshotError(f"{snap.path}: has no Accelerations; cannot restart from it")
     p = particles_from_snapshot(snap)
