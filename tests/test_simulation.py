@@ -8,7 +8,7 @@ import pytest
 
 from conftest import make_config
 from toystar.analysis import l1_density_error, mean_radius
-from toystar.config import load_config
+from toystar.config import load_config, parse_config
 from toystar.exact.polytrope import breathing_omega, breathing_radius
 from toystar.simulation import Simulation
 from toystar.studies import study_files
@@ -221,6 +221,20 @@ def test_a_body_flung_out_by_its_own_velocity_is_not_blamed_on_dt(v0):
         sim.run()
     speed = float(re.search(r"moves at \|v\| = ([0-9.e+]+)", str(info.value)).group(1))
     assert speed == pytest.approx(v0 * math.exp(-sim.cfg.damping * sim.time), rel=0.02)
+    assert "check the bodies' velocity" in str(info.value)
+
+
+def test_a_file_of_particles_flung_out_names_the_files_velocities(tmp_path):
+    from toystar.io.initial import write_initial_conditions
+    from toystar.simulation import NumericalError
+
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(-0.5, 0.5, (60, 2))
+    write_initial_conditions(tmp_path / "ic.h5", pos, np.full((60, 2), 1e200), np.full(60, 1.0 / 60), dim=2)
+    data = {"dim": 2, "dt": 0.04, "steps": 5, "output_every": 5, "smoothing_length": 0.2}
+    cfg = parse_config({**data, "initial_conditions": str(tmp_path / "ic.h5")})
+    with pytest.raises(NumericalError, match="check the initial_conditions file's Velocities"):
+        Simulation(cfg).run()
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])

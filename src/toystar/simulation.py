@@ -587,9 +587,11 @@ class Simulation:
                 if finite.any()
                 else "their velocities are not finite"
             )
+            source = (
+                "the initial_conditions file's Velocities" if self.cfg.initial_conditions else "the bodies' velocity"
+            )
             cause = (
-                f"unknown ({within}); {moving}: check the bodies' velocity, and the run file's k, n, masses and "
-                "smoothing length"
+                f"unknown ({within}); {moving}: check {source}, and the run file's k, n, masses and smoothing length"
             )
         raise NumericalError(
             f"{what} at step {self.step_number} (t = {self.time:g}) for {int(which.sum())} particles "
