@@ -27,16 +27,22 @@ def test_suite_writes_json_table_and_figure(tmp_path):
     page = validation_report(tmp_path)
     text = page.read_text()
     assert "leapfrog energy error" in text and "1 of 1 cases pass" in text
+    assert f'<td class="">dt^{doc["cases"][0]["order"]:.3g}</td>' in text  # (the order, as the power law)
     from browser import open_page
 
     images, videos, failed = open_page(page, tmp_path / "validation_page.png")
     assert failed == [] and images == {doc["cases"][0]["plot"]: True}
 
 
-def test_table_marks_failures():
-    cases = [Case("a", 1.0, 0.0, 1.0, 0.5, False, "r", "g"), Case("b", 0.1, 0.0, 0.1, 0.5, True, "r", "g", order=-1.0)]
-    table = markdown_table(cases)
-    assert "**no**" in table.splitlines()[2] and "| yes |" in table.splitlines()[3] and "| -1 |" in table
+def test_table_marks_failures_and_says_orders_as_power_laws():
+    cases = [
+        Case("a", 1.0, 0.0, 1.0, 0.5, False, "r", "g"),
+        Case("b", 0.1, 0.0, 0.1, 0.5, True, "r", "g", order=-0.912),
+        Case("c", 0.1, 0.0, 0.1, 0.5, True, "r", "energy", order=2.0),
+    ]
+    lines = markdown_table(cases).splitlines()
+    assert "| error ∝ |" in lines[0] and "**no**" in lines[2] and "|  | **no** |" in lines[2]
+    assert "| N^-0.912 | yes |" in lines[3] and "| dt^2 | yes |" in lines[4]
 
 
 def test_collision_cases_pass_each_with_its_error_within_its_tolerance():

@@ -204,11 +204,13 @@ def sweep_report(folder):
 
 def validation_report(folder):
     """``folder/index.html`` of ``toystar validate --out`` (validation.json, figures); returns its path."""
+    from .validation import scaling
+
     folder = Path(folder)
     doc = json.loads((folder / "validation.json").read_text())
-    cases = doc["cases"]
+    cases = [{**c, "error ∝": scaling(c.get("order"), c.get("group"))} for c in doc["cases"]]
     failed = sum(not c["passed"] for c in cases)
-    cols = ["name", "measured", "exact", "error", "tolerance", "passed", "reason"]
+    cols = ["name", "measured", "exact", "error", "tolerance", "error ∝", "passed", "reason"]
     parts = [
         f"<p>{len(cases) - failed} of {len(cases)} cases pass ({'quick' if doc.get('quick') else 'full'} plan, "
         f"{doc.get('seconds', 0):.0f} s). Each error is compared with its stated tolerance.</p>",

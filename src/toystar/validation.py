@@ -379,16 +379,25 @@ def _fmt(x):
     return str(x)
 
 
+def scaling(order, group) -> str:
+    """A case's fitted order as the power law it is: "N^-0.91" (the error
+    falling with N) or, for the leapfrog's series in dt (group "energy"),
+    "dt^2"; "" where there is no series."""
+    if order is None or not math.isfinite(order):
+        return ""
+    return f"{'dt' if group == 'energy' else 'N'}^{order:.3g}"
+
+
 def markdown_table(cases) -> str:
     """The cases as a Markdown table (the README's)."""
     lines = [
-        "| case | measured | exact | error | tolerance | order | passed |",
+        "| case | measured | exact | error | tolerance | error ∝ | passed |",
         "|---|---|---|---|---|---|---|",
     ]
     for c in cases:
         lines.append(
             f"| {c.name} | {_fmt(c.measured)} | {_fmt(c.exact)} | {_fmt(c.error)} | {_fmt(c.tolerance)} | "
-            f"{_fmt(c.order)} | {'yes' if c.passed else '**no**'} |"
+            f"{scaling(c.order, c.group)} | {'yes' if c.passed else '**no**'} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -435,7 +444,8 @@ def run_suite(quick=False, out=None, echo=print, groups=None, workers=None):
             for c in group_cases:
                 c.plot = path.name
         for c in group_cases:
-            order = f", order {c.order:.2f}" if c.order is not None else ""
+            power = scaling(c.order, c.group)
+            order = f", error ∝ {power}" if power else ""
             echo(
                 f"{'PASS' if c.passed else 'FAIL'}  {c.name}: measured {_fmt(c.measured)}, exact {_fmt(c.exact)}, "
                 f"error {_fmt(c.error)} (tolerance {_fmt(c.tolerance)}){order}"
