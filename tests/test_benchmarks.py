@@ -1,5 +1,6 @@
 """The benchmarks' own checks: benchmarks/pair_floor.py's C pair terms do
-toystar's arithmetic, over the exact pairs."""
+toystar's arithmetic, over the exact pairs; each kernel's sound limit
+(benchmarks/sound_limit.py) parts the stable steps from the unstable ones."""
 
 import json
 import shutil
@@ -13,6 +14,7 @@ import pytest
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 import pair_floor  # noqa: E402
+import sound_limit  # noqa: E402
 
 
 def test_pair_list_is_every_pair_within_the_larger_support():
@@ -49,3 +51,18 @@ def test_jit_against_refuses_a_folder_without_toystar(tmp_path):
     cmd = [sys.executable, str(BENCHMARKS / "jit.py"), "--against", str(tmp_path)]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "no toystar package there" in res.stderr and not res.stdout
+
+
+@pytest.mark.parametrize("kernel", ["cubic", "gaussian", "quintic", "wendland_c2", "wendland_c4", "wendland_c6"])
+def test_each_kernels_sound_limit_parts_stable_steps_from_unstable_ones(kernel):
+    """The undamped report star to t = 16: at 0.8 of the kernel's
+    sound_limit the energy holds to 2% (measured 0.3-1.1%), at 1.2 of it it
+    grows by more than half (measured +156% to +646%), so a blow-up past
+    the limit is blamed on dt and one within it is not."""
+    from toystar.kernels import get_kernel
+
+    c = get_kernel(kernel).sound_limit
+    errors, _, _ = sound_limit.energy_errors(kernel, [0.8 * c, 1.2 * c])
+    stable, unstable = errors[0.8 * c], errors[1.2 * c]
+    assert isinstance(stable, float) and stable < 0.02, errors
+    assert isinstance(unstable, str) or unstable > 0.5, errors

@@ -387,3 +387,18 @@ def test_run_with_set_options_records_the_run_as_it_ran(tmp_path, monkeypatch):
         main, ["show-config", "sub/star.toml", "--set", f"initial_conditions={snap.relative_to(tmp_path)}"]
     )
     assert res.exit_code == 0 and f'initial_conditions = "{snap.resolve()}"' in res.stdout, res.output
+
+
+def test_a_step_past_a_stability_limit_is_said_at_the_start(tmp_path):
+    """damping = 100 with dt = 0.04 (eps dt = 4 > 2): a note before the first
+    step names the term and its limit, and the blow-up that follows is
+    blamed on it; a stable run says nothing of the kind."""
+    run_file = tmp_path / "damped.toml"
+    text = SMALL.format(threads=1).replace("[[body]]", "damping = 100.0\n[[body]]")
+    run_file.write_text(text)
+    r = toystar("run", run_file, "--out", tmp_path / "out", "--quiet", "--no-figures", check=False)
+    assert "note: dt = 0.04 is above the stability limit of damping (2 / eps) = 0.02 at t = 0" in r.stderr
+    assert r.returncode == 3 and "is above the stability limit of damping (2 / eps) = 0.02" in r.stderr.splitlines()[-1]
+    run_file.write_text(SMALL.format(threads=1))
+    r = toystar("run", run_file, "--out", tmp_path / "fine", "--quiet", "--no-figures")
+    assert "stability limit" not in r.stderr

@@ -224,6 +224,18 @@ def test_a_body_flung_out_by_its_own_velocity_is_not_blamed_on_dt(v0):
     assert "check the bodies' velocity" in str(info.value)
 
 
+def test_the_sound_limit_is_the_kernels():
+    # the Wendland kernels go unstable sooner in units of their h (0.8, 0.7,
+    # 0.6 h / c for C2, C4, C6; 1.0 for the others): dt = 0.8 h / c is past
+    # C6's limit and within the cubic's
+    for kernel, limit, past in (("cubic", 1.0, False), ("wendland_c6", 0.6, True)):
+        sim = Simulation(make_config(kernel=kernel, smoothing_length=0.1))
+        name = f"sound ({limit:g} h / c)"
+        h_over_c = sim.stability_limits()[name] / limit
+        sim.cfg = sim.cfg.model_copy(update={"dt": 0.8 * h_over_c})
+        assert sim.unstable_step() == (f"{name} = {limit * h_over_c:.3g}" if past else "")
+
+
 def test_a_file_of_particles_flung_out_names_the_files_velocities(tmp_path):
     from toystar.io.initial import write_initial_conditions
     from toystar.simulation import NumericalError

@@ -182,6 +182,14 @@ def execute(sim, writer, desc="run", progress=True, folder=None):
         note = f"threads = {sim.cfg.threads} asked for; running on {sim.threads}, the most numba has here"
         print(f"toystar: {note}", file=sys.stderr, flush=True)
         log_line(folder, f"{desc}: {note}")
+    terms = sim.unstable_step()
+    if terms:
+        note = (
+            f"dt = {sim.cfg.dt:g} is above the stability limit of {terms} at t = {sim.time:g}: expect the energy "
+            'to grow, or the run to blow up; use a smaller dt or dt = "courant"'
+        )
+        print(f"toystar: note: {note}", file=sys.stderr, flush=True)
+        log_line(folder, f"{desc}: {note}")
     t0 = time.perf_counter()
     try:
         with catch_signals(flag), Progress(sim, desc, progress) as bar:

@@ -57,6 +57,12 @@ def _courant_minima(h, vsig, acc, dim):
     return m_sig, m_acc
 
 
+def _above(limits, dt):
+    """The limits of :meth:`Simulation.stability_limits` below ``dt``, as
+    "name = value, ..."."""
+    return ", ".join(f"{name} = {lim:.3g}" for name, lim in limits.items() if dt > lim)
+
+
 @pjit
 def _predict(out, x, a, y):
     """out = x + a y for (N,) arrays, in one pass without temporaries."""
@@ -398,19 +404,24 @@ class Simulation:
             c = eos.sound_speed(np.where(np.isfinite(p.rho) & (p.rho > 0), p.rho, 0.0), self.cfg.k, self.cfg.n)
         return 2.0 * c
 
-    #: the sound limit's Courant number, C in dt < C h / c: the undamped
-    #: report star (N = 1000, h = 0.04, cubic spline, c = v_sig / 2) keeps its
-    #: energy to 2.5e-3 over t = 16 up to dt = 0.7 h / c, gains 1.4% at 0.8
-    #: (the report's own dt = 0.04, damped), 12% at 0.9 and fivefold at 1.0
-    #: (the cut Gaussian's: within 2e-3 at 1.0; benchmarks/RESULTS.md,
-    #: session 33). ``courant`` h / v_sig, the accurate step of
-    #: dt = "courant", is 0.15 h / c by default.
-    SOUND_LIMIT = 1.0
-    SOUND_NAME = f"sound ({SOUND_LIMIT:g} h / c)"
+    @property
+    def sound_limit(self):
+        """C of the sound limit dt < C h / c (c = v_sig / 2): the kernel's
+        :attr:`~toystar.kernels.Kernel.sound_limit` (1.0 for the cubic
+        spline, the Gaussian and the quintic, 0.8, 0.7, 0.6 for Wendland C2,
+        C4, C6: measured on the undamped report star, toystar.kernels).
+        ``courant`` h / v_sig, the accurate step of dt = "courant", is
+        0.15 h / c by default."""
+        return self.kernel.sound_limit
+
+    @property
+    def sound_name(self):
+        """The sound limit's name in :meth:`stability_limits`."""
+        return f"sound ({self.sound_limit:g} h / c)"
 
     def stability_limits(self):
         """The largest stable fixed step of each term, by name: sound
-        (:data:`SOUND_LIMIT` h / c, with c = v_sig / 2), gravity (2 / sqrt(g):
+        (:attr:`sound_limit` h / c, with c = v_sig / 2), gravity (2 / sqrt(g):
         the leapfrog's limit for the oscillation of the linear gravity,
         omega dt < 2) and damping (2 / eps: the explicit kick of -eps v
         amplifies once eps dt > 2)."""
@@ -419,19 +430,25 @@ class Simulation:
         vs = self.signal_speeds()
         ok = np.isfinite(vs) & (vs > 0)
         if ok.any():
-            limits[self.SOUND_NAME] = float(np.min(self.SOUND_LIMIT * p.h[ok] / (0.5 * vs[ok])))
+            limits[self.sound_name] = float(np.min(self.sound_limit * p.h[ok] / (0.5 * vs[ok])))
         if self.gravity > 0:
             limits["gravity (2 / sqrt(g))"] = 2.0 / math.sqrt(self.gravity)
         if self.cfg.damping > 0:
             limits["damping (2 / eps)"] = 2.0 / self.cfg.damping
         return limits
 
+    def unstable_step(self):
+        """For a fixed dt: the terms whose stability limit of the current
+        state dt exceeds, as "sound (1 h / c) = 0.0496, ..." ("" when none;
+        a time-bounded run's Courant steps keep within them)."""
+        return "" if self.cfg.timed else _above(self.stability_limits(), self.cfg.dt)
+
     def _limits_now(self):
         """(time, :meth:`stability_limits`, the Courant step ``courant``
         min h / v_sig) of the current state, for :meth:`_check`."""
         limits = self.stability_limits()
-        sound = limits.get(self.SOUND_NAME, math.inf)  # (SOUND_LIMIT min h / (v_sig / 2))
-        return self.time, limits, self.cfg.courant * sound / (2.0 * self.SOUND_LIMIT)
+        sound = limits.get(self.sound_name, math.inf)  # (sound_limit min h / (v_sig / 2))
+        return self.time, limits, self.cfg.courant * sound / (2.0 * self.sound_limit)
 
     def courant_dt(self):
         """The step of ``dt = "courant"``: the smallest of
@@ -565,9 +582,8 @@ class Simulation:
             what = f"particles beyond {self.runaway_radius:g} ({RUNAWAY_FACTOR:g} times the initial extent)"
         ids = p.ids[which][:10].tolist()
         t_good, limits, courant = self._good_limits
-        over = {name: lim for name, lim in limits.items() if self.last_dt > lim}
-        if over:
-            terms = ", ".join(f"{name} = {lim:.3g}" for name, lim in over.items())
+        terms = _above(limits, self.last_dt)
+        if terms:
             cause = f"dt = {self.last_dt:g} is above the stability limit of {terms} (at t = {t_good:g})"
             cause += "; use a smaller dt"
             if not self.cfg.timed:

@@ -27,6 +27,8 @@ class Kernel:
     module : module with compiled ``sigma``, ``f``, ``df`` and numpy ``w_numpy``, ``dwdr_numpy``.
     swift_gamma : support radius / SWIFT's h per dimension (for snapshots).
     eta : default h / (m / rho)^(1/d) of ``smoothing_length = "adaptive"``.
+    sound_limit : C of the largest stable fixed step dt < C h / c (the
+        run's stability check blames dt past it; see below).
     """
 
     name: str
@@ -34,6 +36,7 @@ class Kernel:
     module: ModuleType
     swift_gamma: tuple
     eta: float = 1.2
+    sound_limit: float = 1.0
 
     def w_numpy(self, r, h, dim):
         return self.module.w_numpy(r, h, dim)
@@ -53,6 +56,17 @@ class Kernel:
 # Dehnen & Aly's units, +1.6 to +1.8% at 1.35, +0.6 to +0.9% at 1.4, +0.4%
 # at 1.5; C4 at 1.45 +1.0%; docs/validation.md).
 #
+# The sound limit, C in dt < C h / c, c the largest sound speed at the start
+# (`python benchmarks/sound_limit.py`; benchmarks/RESULTS.md, session 34):
+# the undamped report star (2D, N = 1000, fixed h = 0.04 eta / 1.2, to
+# t = 16) keeps its energy to 1.1% up to 0.8 h / c with the cubic spline
+# (+6.8% at 0.9, +270% at 1.0), to 0.9% up to 1.0 with the Gaussian and the
+# quintic (+160%, +210% at 1.2). The Wendland kernels, with their larger eta,
+# go unstable sooner in units of their h: C2 0.4% at 0.7, 5% at 0.8, +68% at
+# 0.9; C4 0.5% at 0.6, 3.5% at 0.7, +250% at 0.8; C6 0.5% at 0.5, 1.7% at 0.6,
+# +110% at 0.7. At 1.5 times that h the limits move up a little (the cubic
+# +17% at 1.0, C4 +13% at 0.8).
+#
 # SWIFT's h is the support radius H divided by gamma_K = H / (2 sigma_K),
 # sigma_K^2 = <r^2> / d the kernel's second moment (Dehnen & Aly 2012, table
 # 1; recomputed by quadrature in tests/test_kernels.py), by dimension 1, 2, 3.
@@ -63,9 +77,9 @@ KERNELS = {
     "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA),
     "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA),
     "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0),
-    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4),
-    "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45),
-    "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490), 1.6),
+    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4, 0.8),
+    "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45, 0.7),
+    "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490), 1.6, 0.6),
 }
 
 
