@@ -219,6 +219,11 @@ def test_bench_binary_case_keeps_the_disc_spacing_in_two_unequal_stars():
         (("--case", "disc3d"), "Invalid value for '--case': 'disc3d' is not one of"),
         (("--case", "disc2d", "--n", "0"), "Invalid value for '--n': 0 is not in the range x>=1"),
         (("--case", "disc2d", "--repeats", "-1"), "Invalid value for '--repeats'"),
+        # (without --case these ran the whole standard table, sizes ignored)
+        (("--n", "1"), "--n 1: applies to one case; give --case too"),
+        (("--threads", "2", "--kernel", "quintic"), "--threads 2, --kernel quintic: apply to one case"),
+        (("--case", "disc2d", "--large"), "--large adds N = 4e6 to the standard table"),
+        (("--case", "disc2d", "--kernel", "cubic4"), "Invalid value for '--kernel': 'cubic4' is not one of"),
     ],
 )
 def test_bench_bad_options_give_a_clear_message(args, message):

@@ -10,6 +10,7 @@ from . import __version__
 from .bench import CASES
 from .config import ConfigError, load_config
 from .io.snapshot import SnapshotError
+from .kernels import KERNELS
 from .runner import OutputError
 from .simulation import NumericalError
 
@@ -497,7 +498,7 @@ def validate(quick, as_json, out, groups, workers):
 @click.option("--case", default=None, type=click.Choice(sorted(CASES)), help="One case (default: the standard table).")
 @click.option("--n", "n", type=click.IntRange(min=1), default=None, help="Particles of that case.")
 @click.option("--threads", type=click.IntRange(min=1), default=None, help="Threads of that case.")
-@click.option("--kernel", default="cubic", type=click.Choice(["cubic", "gaussian"]))
+@click.option("--kernel", default=None, type=click.Choice(list(KERNELS)), help="Kernel of that case (default cubic).")
 @click.option("--repeats", type=click.IntRange(min=1), default=5, help="Timed steps after the warm-up.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON line per case.")
 @click.option("--large", is_flag=True, help="Add N = 4e6 to the standard table.")
@@ -507,8 +508,14 @@ def bench(case, n, threads, kernel, repeats, as_json, large):
     from .bench import bench_case, print_table, run_in_subprocess, standard_cases
 
     if case is not None:
-        cases, timer = [(case, n or 100_000, threads or 1, kernel)], bench_case
+        if large:
+            _fail("--large adds N = 4e6 to the standard table; with --case give --n")
+        cases, timer = [(case, n or 100_000, threads or 1, kernel or "cubic")], bench_case
     else:
+        given = [f"--{k} {v}" for k, v in (("n", n), ("threads", threads), ("kernel", kernel)) if v is not None]
+        if given:
+            verb = "applies" if len(given) == 1 else "apply"
+            _fail(f"{', '.join(given)}: {verb} to one case; give --case too (the standard table has its own)")
         cases, timer = standard_cases(large), run_in_subprocess
     results = []
     for c in cases:
