@@ -128,6 +128,13 @@ def test_info_and_plot(small_run, tmp_path):
     snap = snapshot_paths(out)[-1]
     info = json.loads(toystar("info", snap).stdout)
     assert info["n_particles"] == 150 and info["step"] == 20 and info["dim"] == 2
+    assert info["kernel"] == "cubic" and info["optional_fields"] == [] and len(info["center_of_mass"]) == 2
+    # the energies and momentum of the same step in diagnostics.csv
+    last = read_diagnostics(out)[-1]
+    assert info["kinetic_energy"] == pytest.approx(last["kinetic"], rel=1e-12)
+    assert info["momentum"] == pytest.approx([last["px"], last["py"]], abs=1e-14)
+    s = read_snapshot(snap)
+    assert info["h_range"] == [s.h.min(), s.h.max()]
     png = tmp_path / "p.png"
     toystar("plot", snap, "--out", png)
     assert png.stat().st_size > 1000

@@ -204,18 +204,32 @@ def info(snapshot):
     """Print what a snapshot holds.
 
     SNAPSHOT may be a run folder: its last complete snapshot."""
+    import tomllib
+
+    import numpy as np
+
     s = _read_snapshot(snapshot)
+    d, m = s.dim, s.mass
+    run = tomllib.loads(s.config_toml) if s.config_toml else {}
+    fields = sorted(s.extra or {})  # (what a scheme adds: du, alpha, vsig, ...)
     click.echo(
         json.dumps(
             {
                 "path": str(s.path),
-                "dim": s.dim,
+                "dim": d,
                 "time": s.time,
                 "step": s.step,
-                "n_particles": int(len(s.mass)),
+                "n_particles": int(len(m)),
                 "bodies": int(s.body.max()) + 1,
-                "total_mass": float(s.mass.sum()),
+                "kernel": run.get("kernel"),
+                "eos": run.get("eos"),
+                "total_mass": float(m.sum()),
+                "center_of_mass": (m @ s.pos[:, :d] / m.sum()).tolist(),
+                "momentum": (m @ s.vel[:, :d]).tolist(),
+                "kinetic_energy": float(0.5 * m @ np.einsum("ij,ij->i", s.vel[:, :d], s.vel[:, :d])),
                 "density_range": [float(s.rho.min()), float(s.rho.max())],
+                "h_range": [float(s.h.min()), float(s.h.max())],
+                "optional_fields": fields,
             },
             indent=2,
         )
