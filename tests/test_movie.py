@@ -90,6 +90,13 @@ def test_gif_of_particles_and_of_a_3d_column(tmp_path):
     col = tmp_path / "col.mp4"
     res = CliRunner().invoke(main, ["animate", str(out3), "--out", str(col), "--render", "rho", "--log"])
     assert res.exit_code == 0 and "7 frames" in res.output, res.output
+    # a slice past the stars is drawn, and said to be empty; a view of no axis is refused, not a KeyError
+    res = CliRunner().invoke(main, ["animate", str(out3), "--out", str(col), "--render", "rho", "--slice", "z=50"])
+    assert res.exit_code == 0 and "every frame is empty" in res.output and "the plane z=50" in res.output
+    for args, words in ((["--project", "q"], "project 'q': the line of sight must be x, y or z"),
+                        (["--project", "x", "--slice", "z=0"], "give one of project, slice, not both")):  # fmt: skip
+        res = CliRunner().invoke(main, ["animate", str(out3), "--out", str(tmp_path / "x.gif"), *args])
+        assert res.exit_code == 2 and words in res.output and "Traceback" not in res.output, res.output
 
 
 def test_bad_movie_requests_are_refused(run2d, tmp_path):
@@ -106,6 +113,7 @@ def test_bad_movie_requests_are_refused(run2d, tmp_path):
         ),
         (["--out", str(tmp_path / "m.gif"), "--fps", "60"], "from 1 to 50 for a GIF"),
         (["--out", str(tmp_path / "m.mp4"), "--fps", "1000000"], "from 1 to 120"),
+        (["--out", str(tmp_path / "m.mp4"), "--project", "x"], "project and slice apply to 3D runs; this one is 2D"),
     ):
         res = CliRunner().invoke(main, ["animate", str(run2d), *args])
         assert res.exit_code == 2 and words in res.output, (args, res.output)

@@ -390,7 +390,10 @@ def reference(out):
     help="Frames per second, at most 120 (MP4) or 50 (GIF); default: about 6 s of movie, 5-30 fps.",
 )  # fmt: skip
 @click.option("--size", default="1280x720", show_default=True, help="Frame size WIDTHxHEIGHT in pixels (even).")
-@click.option("--frame", type=int, default=None, help="With --out FILE.png: this frame only (default the middle).")
+@click.option(
+    "--frame", type=int, default=None,
+    help="With --out FILE.png: this frame only (default the middle; negative: from the end).",
+)  # fmt: skip
 @_guarded
 def animate(run_dir, out, field, project, plane, log, fps, size, frame):
     """A movie of a run, one frame per snapshot: MP4 (H.264) or GIF."""
@@ -407,6 +410,7 @@ def animate(run_dir, out, field, project, plane, log, fps, size, frame):
         path, frames, rate = write_movie(
             snapshot_paths(run_dir), out, field=field, project=project, plane=plane, log=log, fps=fps, size=(w, h),
             title=Path(run_dir).name, frame=frame, skipped=lambda err: click.echo(f"toystar: left out {err}", err=True),
+            note=lambda text: click.echo(f"toystar: note: {text}", err=True),
         )  # fmt: skip
     except ValueError as err:
         _fail(str(err))

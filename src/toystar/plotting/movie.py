@@ -60,10 +60,18 @@ def _extent(snaps, dim, axes, aspect):
 
 
 def _image_axes(dim, project, plane):
+    """The position components along the image's x and y; the view's
+    options checked as :func:`toystar.rendering.render` checks them."""
     from ..rendering import AXES, parse_plane
 
     if dim < 3:
+        if project is not None or plane is not None:
+            raise ValueError(f"project and slice apply to 3D runs; this one is {dim}D")
         return (0, 1) if dim == 2 else (0, None)
+    if project is not None and plane is not None:
+        raise ValueError("a 3D movie is drawn as a projection or a slice: give one of project, slice, not both")
+    if project is not None and str(project).lower() not in AXES:
+        raise ValueError(f"project {project!r}: the line of sight must be x, y or z")
     los = AXES[str(project).lower()] if project is not None else AXES[parse_plane(plane)[0]]
     return tuple(k for k in range(3) if k != los)
 
@@ -134,7 +142,7 @@ class _Writer:
 
 def write_movie(
     snapshot_paths, out, field=None, project=None, plane=None, log=False, fps=None, size=(1280, 720),
-    resolution=None, title="", cmap="magma", seconds=6.0, frame=None, skipped=None,
+    resolution=None, title="", cmap="magma", seconds=6.0, frame=None, skipped=None, note=None,
 ):  # fmt: skip
     """Write the movie of a run's snapshots to ``out`` (.mp4 or .gif), or
     with ``out`` a .png its frame number ``frame`` alone (default the middle
@@ -147,8 +155,9 @@ def write_movie(
     between 5 and 30 frames per second). A snapshot that does not read
     (:class:`~toystar.io.snapshot.SnapshotError`: cut short, damaged) is
     left out of the movie and its error passed to ``skipped`` (a callable)
-    when given; a run with no readable snapshot is refused. Returns
-    (path, frames, fps).
+    when given; a run with no readable snapshot is refused. A render that
+    no frame's particles reach (a slice past the star) is said through
+    ``note`` (a callable) when given. Returns (path, frames, fps).
     """
     from ..rendering import FIELDS, render
 
@@ -211,12 +220,18 @@ def write_movie(
             kw = {"project": project} if project is not None else ({"slice": plane} if plane is not None else {})
             # the colour scale of the whole run: one coarse pass for the range, then the frames
             ranges = []
+            reached = 0
             for p in paths:
-                g = render(load(p), field, max(64, res // 4), extent, **kw).shown()
+                coarse = render(load(p), field, max(64, res // 4), extent, **kw)
+                reached += coarse.reached
+                g = coarse.shown()
                 g = g[np.isfinite(g)]
                 if g.size:
                     ranges += [float(g.min()), float(g.max())]
             norm = colour_norm([np.array(ranges)], log)
+            if not reached and note is not None:
+                view = f"the plane {plane}" if plane is not None else "the view"
+                note(f"every frame is empty: no particle's support meets {view} in any snapshot")
             art = None
             for p in draw:
                 s = load(p)
