@@ -224,6 +224,27 @@ def test_a_body_flung_out_by_its_own_velocity_is_not_blamed_on_dt(v0):
     assert "check the bodies' velocity" in str(info.value)
 
 
+def test_a_run_too_large_for_the_memory_is_refused_before_anything_is_allocated(tmp_path):
+    from toystar.config import ConfigError
+    from toystar.simulation import MIN_BYTES_PER_PARTICLE, check_memory
+
+    cfg = make_config(body=[{"n_particles": 60}, {"n_particles": 1000, "center": [5.0, 0.0]}])
+    check_memory(cfg, memory=1060 * MIN_BYTES_PER_PARTICLE)  # (fits exactly)
+    with pytest.raises(ConfigError, match=r"key 'body\[1\].n_particles' = 1000: 1.06e\+03 particles in all need"):
+        check_memory(cfg, memory=1059 * MIN_BYTES_PER_PARTICLE)
+    # 1e12 particles: 140 TB on any machine; once a MemoryError traceback, and the folder made
+    import subprocess
+    import sys
+
+    (tmp_path / "huge.toml").write_text("dim = 2\nsteps = 2\noutput_every = 1\n[[body]]\nn_particles = 1000000000000\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "toystar.cli", "run", str(tmp_path / "huge.toml"), "--out", str(tmp_path / "out")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert r.returncode == 2 and "1e+12 particles in all need at least" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_the_sound_limit_is_the_kernels():
     # the Wendland kernels go unstable sooner in units of their h (0.8, 0.7,
     # 0.6 h / c for C2, C4, C6; 1.0 for the others): dt = 0.8 h / c is past

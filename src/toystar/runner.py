@@ -14,7 +14,7 @@ from pathlib import Path
 from .config import ConfigError, loads_config, parse_config, set_key
 from .io.output import RunWriter, last_snapshot, read_diagnostics, snapshot_paths
 from .io.snapshot import SnapshotError, particles_from_snapshot
-from .simulation import NumericalError, Simulation
+from .simulation import NumericalError, Simulation, check_memory
 
 
 class OutputError(RuntimeError):
@@ -249,6 +249,7 @@ def compiling_notice(enabled=True, after=None, out=None):
 
 def start_run(cfg, out, overwrite=False, progress=True, desc="run"):
     """A fresh run of ``cfg`` into ``out``; returns (sim, result of :func:`execute`)."""
+    check_memory(cfg)  # (before the folder: --overwrite would have removed its snapshots)
     out = prepare_folder(out, overwrite)
     with compiling_notice(progress):
         sim = Simulation(cfg)

@@ -33,6 +33,39 @@ class NumericalError(RuntimeError):
 
 #: particles farther than this many initial extents from the origin count as a blow-up
 RUNAWAY_FACTOR = 1.0e4
+#: the least memory a particle takes in a run: 141 bytes measured for the 2D
+#: fixed-h disc at N = 4e6 (benchmarks/RESULTS.md, session 33); adaptive h,
+#: 3D and the pair cache take more
+MIN_BYTES_PER_PARTICLE = 140
+
+
+def check_memory(cfg, memory=None):
+    """Refuse, before anything is allocated, a run whose particles cannot fit
+    in this machine's memory (``memory`` bytes; default the physical memory,
+    where the system says it): N times :data:`MIN_BYTES_PER_PARTICLE` above
+    it would end in a MemoryError, or in swapping for hours."""
+    import os
+
+    from .config import ConfigError
+
+    if memory is None:
+        try:
+            memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (AttributeError, ValueError, OSError):  # (no sysconf: not checked)
+            return
+    n = cfg.n_particles
+    need = n * MIN_BYTES_PER_PARTICLE
+    if need > memory:
+        if cfg.initial_conditions is None:
+            i = max(range(len(cfg.body)), key=lambda k: cfg.body[k].n_particles)
+            what = f"key 'body[{i}].n_particles' = {cfg.body[i].n_particles}"
+        else:
+            what = f"key 'initial_conditions' = {cfg.initial_conditions!r}"
+        raise ConfigError(
+            f"{what}: {n:.3g} particles in all need at least {need / 2**30:.3g} GiB "
+            f"({MIN_BYTES_PER_PARTICLE} bytes a particle, the least a run takes); this machine has "
+            f"{memory / 2**30:.3g} GiB"
+        )
 
 
 @pjit
@@ -113,6 +146,7 @@ class Simulation:
     """
 
     def __init__(self, cfg, particles=None, time=0.0, step=0, resume=False):
+        check_memory(cfg)
         self.cfg = cfg
         self.dim = cfg.dim
         self.kernel = get_kernel(cfg.kernel)
