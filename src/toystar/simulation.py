@@ -146,7 +146,8 @@ class Simulation:
     """
 
     def __init__(self, cfg, particles=None, time=0.0, step=0, resume=False):
-        check_memory(cfg)
+        if particles is None:  # (a restart's particles are in memory already; its file may be gone)
+            check_memory(cfg)
         self.cfg = cfg
         self.dim = cfg.dim
         self.kernel = get_kernel(cfg.kernel)
@@ -550,9 +551,17 @@ class Simulation:
         raise NumericalError(
             f"the first Courant step, {dt:.3g}, would take {(self.cfg.t_end - self.time) / dt:.3g} steps to "
             f"t_end = {self.cfg.t_end:g} (at most {self.MAX_TIMED_STEPS:.0e}); likely cause: signal speeds up to "
-            f"{float(np.max(vs)):.3g} for h down to {float(np.min(self.p.h)):.3g}: check the bodies' "
-            "internal_energy and velocity, k, n and the masses, or a shorter t_end"
+            f"{float(np.max(vs)):.3g} for h down to {float(np.min(self.p.h)):.3g}: check "
+            f"{self._inputs('internal_energy and velocity')}, k, n and the masses, or a shorter t_end"
         )
+
+    def _inputs(self, keys):
+        """Where a run's starting ``keys`` ("velocity", "internal_energy and
+        velocity") come from, for a message: the bodies, or the file."""
+        if self.cfg.initial_conditions is None:
+            return f"the bodies' {keys}"
+        names = {"velocity": "Velocities", "internal_energy and velocity": "InternalEnergies and Velocities"}
+        return f"the initial_conditions file's {names[keys]}"
 
     def _collapsed(self, dt):
         p = self.p
@@ -565,8 +574,8 @@ class Simulation:
                 a = float(np.max(np.abs(p.acc)))
             cause = (
                 f"signal speeds (up to {float(np.max(vs)):.3g}) or accelerations (up to {a:.3g}) so large that "
-                "the step's arithmetic overflows: check the bodies' internal_energy and velocity, and k, n and the "
-                "masses"
+                f"the step's arithmetic overflows: check {self._inputs('internal_energy and velocity')}, and k, n "
+                "and the masses"
             )
         else:
             cause = (
@@ -637,11 +646,9 @@ class Simulation:
                 if finite.any()
                 else "their velocities are not finite"
             )
-            source = (
-                "the initial_conditions file's Velocities" if self.cfg.initial_conditions else "the bodies' velocity"
-            )
             cause = (
-                f"unknown ({within}); {moving}: check {source}, and the run file's k, n, masses and smoothing length"
+                f"unknown ({within}); {moving}: check {self._inputs('velocity')}, and the run file's k, n, masses "
+                "and smoothing length"
             )
         raise NumericalError(
             f"{what} at step {self.step_number} (t = {self.time:g}) for {int(which.sum())} particles "
