@@ -301,6 +301,9 @@ def test_run_page_loads_in_a_browser(small_run, tmp_path):
     assert len(videos) == 1 and videos[0]["width"] == 1280
     res = toystar("report", tmp_path / "nothing", check=False)
     assert res.returncode == 2 and "no such folder" in res.stderr
+    (tmp_path / "empty").mkdir()
+    res = toystar("report", tmp_path / "empty", check=False)
+    assert res.returncode == 2 and "holds no toystar outputs (a run's run.toml, a study's summary.json" in res.stderr
 
 
 COLLISION = """

@@ -232,4 +232,11 @@ def report(folder):
         return sweep_report(folder)
     if (folder / "validation.json").exists():
         return validation_report(folder)
+    if not (folder / "run.toml").exists():
+        from .runner import OutputError
+
+        raise OutputError(
+            f"{folder}: holds no toystar outputs (a run's run.toml, a study's summary.json, a sweep's sweep.csv "
+            "or a validation's validation.json)"
+        )
     return run_report(folder)
