@@ -27,8 +27,9 @@ class Kernel:
     module : module with compiled ``sigma``, ``f``, ``df`` and numpy ``w_numpy``, ``dwdr_numpy``.
     swift_gamma : support radius / SWIFT's h per dimension (for snapshots).
     eta : default h / (m / rho)^(1/d) of ``smoothing_length = "adaptive"``.
-    sound_limit : C of the largest stable fixed step dt < C h / c (the
-        run's stability check blames dt past it; see below).
+    sound_limit : C of the largest stable fixed step dt < C h / c by
+        dimension 1, 2, 3 (the run's stability check blames dt past it;
+        see below).
     """
 
     name: str
@@ -36,7 +37,7 @@ class Kernel:
     module: ModuleType
     swift_gamma: tuple
     eta: float = 1.2
-    sound_limit: float = 1.0
+    sound_limit: tuple = (0.7, 1.0, 1.0)
 
     def w_numpy(self, r, h, dim):
         return self.module.w_numpy(r, h, dim)
@@ -57,15 +58,20 @@ class Kernel:
 # at 1.5; C4 at 1.45 +1.0%; docs/validation.md).
 #
 # The sound limit, C in dt < C h / c, c the largest sound speed at the start
-# (`python benchmarks/sound_limit.py`; benchmarks/RESULTS.md, session 34):
-# the undamped report star (2D, N = 1000, fixed h = 0.04 eta / 1.2, to
-# t = 16) keeps its energy to 1.1% up to 0.8 h / c with the cubic spline
-# (+6.8% at 0.9, +270% at 1.0), to 0.9% up to 1.0 with the Gaussian and the
-# quintic (+160%, +210% at 1.2). The Wendland kernels, with their larger eta,
-# go unstable sooner in units of their h: C2 0.4% at 0.7, 5% at 0.8, +68% at
-# 0.9; C4 0.5% at 0.6, 3.5% at 0.7, +250% at 0.8; C6 0.5% at 0.5, 1.7% at 0.6,
-# +110% at 0.7. At 1.5 times that h the limits move up a little (the cubic
-# +17% at 1.0, C4 +13% at 0.8).
+# (`python benchmarks/sound_limit.py [--dim D]`; benchmarks/RESULTS.md,
+# session 34): the undamped report star (N = 1000 in 2D and 3D, 200 and 400
+# in 1D; fixed h = 0.04 eta / 1.2 in 2D, the same in particle spacings
+# elsewhere; to t = 16). In 2D it keeps its energy to 1.1% up to 0.8 h / c
+# with the cubic spline (+6.8% at 0.9, +270% at 1.0), to 0.9% up to 1.0 with
+# the Gaussian and the quintic (+160%, +210% at 1.2). The Wendland kernels,
+# with their larger eta, go unstable sooner in units of their h: C2 0.4% at
+# 0.7, 5% at 0.8, +68% at 0.9; C4 0.5% at 0.6, 3.5% at 0.7, +250% at 0.8; C6
+# 0.5% at 0.5, 1.7% at 0.6, +110% at 0.7. In 3D each holds 0.1 further (the
+# cubic +14% at 1.0, the Gaussian and the quintic +14% and +5% at 1.2; C2,
+# C4, C6 +3%, +7.5%, +3% at 0.9, 0.8, 0.7), so 3D keeps the 2D limits; in 1D
+# each goes 0.1-0.3 sooner (N = 400: the cubic +7% at 0.7, +450% at 0.8; C2
+# +5% at 0.7, +38% at 0.8; N = 200: the Gaussian and the quintic within 0.7%
+# at 0.8, +110% and +16% at 0.9; C4 +96% at 0.7, C6 +44% at 0.6).
 #
 # SWIFT's h is the support radius H divided by gamma_K = H / (2 sigma_K),
 # sigma_K^2 = <r^2> / d the kernel's second moment (Dehnen & Aly 2012, table
@@ -74,12 +80,18 @@ class Kernel:
 _CUBIC_GAMMA = (1.732051, 1.778002, 1.825742)
 
 KERNELS = {
-    "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA),
-    "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA),
-    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0),
-    "wendland_c2": Kernel("wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4, 0.8),
-    "wendland_c4": Kernel("wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45, 0.7),
-    "wendland_c6": Kernel("wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490), 1.6, 0.6),
+    "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA, 1.2, (0.8, 1.0, 1.0)),
+    "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA, 1.2, (0.7, 1.0, 1.0)),
+    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0, (0.8, 1.0, 1.0)),
+    "wendland_c2": Kernel(
+        "wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4, (0.7, 0.8, 0.8)
+    ),
+    "wendland_c4": Kernel(
+        "wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45, (0.6, 0.7, 0.7)
+    ),
+    "wendland_c6": Kernel(
+        "wendland_c6", wendland.SUPPORT, wendland.C6, (2.207940, 2.415229, 2.449490), 1.6, (0.5, 0.6, 0.6)
+    ),
 }
 
 
