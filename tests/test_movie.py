@@ -113,7 +113,10 @@ def test_bad_movie_requests_are_refused(run2d, tmp_path):
         ),
         (["--out", str(tmp_path / "m.gif"), "--fps", "60"], "from 1 to 50 for a GIF"),
         (["--out", str(tmp_path / "m.mp4"), "--fps", "1000000"], "from 1 to 120"),
-        (["--out", str(tmp_path / "m.mp4"), "--project", "x"], "project and slice apply to 3D runs; this one is 2D"),
+        (
+            ["--out", str(tmp_path / "m.mp4"), "--project", "x"],
+            "project and slice apply to 3D snapshots; this one is 2D",
+        ),
     ):
         res = CliRunner().invoke(main, ["animate", str(run2d), *args])
         assert res.exit_code == 2 and words in res.output, (args, res.output)

@@ -41,18 +41,19 @@ def _guarded(fn):
     return wrapper
 
 
-def _settings(settings, option="--set"):
+def _settings(settings, option="--set", once=False):
     """The ``--set KEY=VALUE`` (or ``--axis``) options as a dict (a key given
-    twice: the last for --set; refused for --axis, whose values would be
-    lost). A file given on the command line (initial_conditions) is
-    relative to the working directory, not to the run file."""
+    twice: the last; refused with ``once``, as for --axis, whose first
+    values would be lost). A file given on the command line
+    (initial_conditions) is relative to the working directory, not to the
+    run file."""
     from .config import parse_setting
 
     pairs = [parse_setting(text, option) for text in settings]
     keys = [k for k, _ in pairs]
-    if option == "--axis" and len(set(keys)) < len(keys):
+    if once and len(set(keys)) < len(keys):
         key = next(k for k in keys if keys.count(k) > 1)
-        _fail(f"--axis {key}=... is given {keys.count(key)} times: give each key once, with all its values")
+        _fail(f"{option} {key}=... is given {keys.count(key)} times: give each key once, with all its values")
     out = dict(pairs)
     if "initial_conditions" in out:
         ic = out["initial_conditions"]
@@ -464,7 +465,7 @@ def sweep(sweep_file, out, workers, scheduler, overwrite, axes, zipped, quiet):
         _fail('--zip pairs the values of --axis options; a sweep file says combine = "zip" itself')
     # every combination validated before a cluster starts
     plan = (
-        sweep_of(sweep_file, _settings(axes, "--axis"), "zip" if zipped else "product")
+        sweep_of(sweep_file, _settings(axes, "--axis", once=True), "zip" if zipped else "product")
         if axes
         else load_sweep(sweep_file)
     )

@@ -486,6 +486,27 @@ def parse_plane(text):
         raise ValueError(f"slice {text!r}: {value.strip()!r} is not a number") from None
 
 
+def view_of(dim, project=None, slice=None):
+    """The view of a ``dim``-D snapshot that ``project`` and ``slice`` ask
+    for, checked: (kind, los, z0), kind "column", "slice", "map" (2D) or
+    "profile" (1D), los the line-of-sight axis (2 below 3D), z0 a slice's
+    plane (else None). A 3D view takes one of the two, and is a column
+    along z with neither; below 3D they are refused."""
+    if dim < 3:
+        if project is not None or slice is not None:
+            raise ValueError(f"project and slice apply to 3D snapshots; this one is {dim}D")
+        return ("map" if dim == 2 else "profile"), 2, None
+    if project is not None and slice is not None:
+        raise ValueError("a 3D snapshot renders as a projection or a slice: give one of project, slice, not both")
+    if slice is None:
+        los = AXES.get(str("z" if project is None else project).lower())
+        if los is None:
+            raise ValueError(f"project {project!r}: the line of sight must be x, y or z")
+        return "column", los, None
+    axis, z0 = parse_plane(slice) if isinstance(slice, str) else (slice[0], float(slice[1]))
+    return "slice", AXES[axis], z0
+
+
 def render(
     snap, field="rho", resolution=512, extent=None, project=None, slice=None, normalise=None, conserve=None,
 ):  # fmt: skip
@@ -519,27 +540,10 @@ def render(
     values = np.asarray(fdef.get(snap), dtype=np.float64)
     m, rho, h = snap.mass, snap.rho, snap.h
     normalise = (field != "rho") if normalise is None else bool(normalise)
-    if dim == 3 and project is not None and slice is not None:
-        raise ValueError("a 3D snapshot renders as a projection or a slice: give one of project, slice, not both")
-    if dim == 3 and slice is None:
-        project = "z" if project is None else project  # (as toystar animate: a column along z)
-    if dim < 3 and (project is not None or slice is not None):
-        raise ValueError(f"project and slice apply to 3D snapshots; this one is {dim}D")
-    if dim == 3 and project is not None:
-        los = AXES.get(str(project).lower())
-        if los is None:
-            raise ValueError(f"project {project!r}: the line of sight must be x, y or z")
-        kind = "column"
-        plane = f"projected along {'xyz'[los]}"
-    elif dim == 3:
-        axis, z0 = parse_plane(slice) if isinstance(slice, str) else (slice[0], float(slice[1]))
-        los = AXES[axis]
-        kind = "slice"
-        plane = f"slice {axis} = {z0:g}"
-    else:
-        kind = "map" if dim == 2 else "profile"
-        los = 2
-        plane = ""
+    kind, los, z0 = view_of(dim, project, slice)
+    plane = f"projected along {'xyz'[los]}" if kind == "column" else ""
+    if kind == "slice":
+        plane = f"slice {'xyz'[los]} = {z0:g}"
     ax = (0, 1) if dim == 2 else ((0, None) if dim == 1 else tuple(k for k in range(3) if k != los))
     px = snap.pos[:, ax[0]]
     py = snap.pos[:, ax[1]] if dim >= 2 else np.zeros(len(m))

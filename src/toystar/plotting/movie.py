@@ -60,19 +60,13 @@ def _extent(snaps, dim, axes, aspect):
 
 
 def _image_axes(dim, project, plane):
-    """The position components along the image's x and y; the view's
-    options checked as :func:`toystar.rendering.render` checks them."""
-    from ..rendering import AXES, parse_plane
+    """The position components along the image's x and y (the view checked
+    as a render checks it: :func:`toystar.rendering.view_of`)."""
+    from ..rendering import view_of
 
+    _, los, _ = view_of(dim, project, plane)
     if dim < 3:
-        if project is not None or plane is not None:
-            raise ValueError(f"project and slice apply to 3D runs; this one is {dim}D")
         return (0, 1) if dim == 2 else (0, None)
-    if project is not None and plane is not None:
-        raise ValueError("a 3D movie is drawn as a projection or a slice: give one of project, slice, not both")
-    if project is not None and str(project).lower() not in AXES:
-        raise ValueError(f"project {project!r}: the line of sight must be x, y or z")
-    los = AXES[str(project).lower()] if project is not None else AXES[parse_plane(plane)[0]]
     return tuple(k for k in range(3) if k != los)
 
 
