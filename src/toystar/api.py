@@ -210,8 +210,12 @@ class _MemoryWriter:
             acc=copy(p.acc), config_toml=self.toml, u=u, extra=extra,
         )  # fmt: skip
         self.snaps.append(Snapshot(raw))
-        self.rows = [r for r in self.rows if int(r["step"]) < sim.step_number]
-        self.rows.append(sim.diagnostics())
+        self.diagnose(sim)
+
+    def diagnose(self, sim):
+        """The diagnostics row of ``sim``'s state (``on_diagnostics``; one a step)."""
+        if not self.rows or int(self.rows[-1]["step"]) < sim.step_number:
+            self.rows.append(sim.diagnostics())
 
 
 def _as_config(config) -> RunConfig:

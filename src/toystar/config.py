@@ -89,6 +89,11 @@ class Body(BaseModel):
     )
 
 
+#: the most rows of diagnostics.csv a fixed-dt run may ask for (steps /
+#: diagnostics_every): some 2.5 GB of text
+MAX_DIAGNOSTIC_ROWS = 10_000_000
+
+
 class RunConfig(BaseModel):
     """Every key of a run file. Comments give the meaning of each."""
 
@@ -145,6 +150,14 @@ class RunConfig(BaseModel):
         description=(
             "steps between snapshots (at most `steps`; when not given, 10 or `steps` if fewer; at most 100000 "
             "snapshots in all); the last step is always written"
+        ),
+    )
+    diagnostics_every: Annotated[int, Field(gt=0)] | None = Field(
+        None,
+        description=(
+            "steps between rows of diagnostics.csv (energies, momenta, dt), besides the row of every snapshot; "
+            f"when not given, one row per snapshot (at most {MAX_DIAGNOSTIC_ROWS} rows with a fixed dt). Each row "
+            "is a pass over the particles, cheaper than a step"
         ),
     )
     courant: Annotated[float, Field(gt=0, le=1)] = Field(
@@ -427,6 +440,13 @@ class RunConfig(BaseModel):
             raise _KeyError(
                 key, getattr(self, key), f"gives {count:.3g} snapshots {span}; at most {MAX_SNAPSHOTS} (a larger {key})"
             )
+        rows = self.steps / self.diagnostics_every if self.diagnostics_every and not self.timed else 0
+        if rows > MAX_DIAGNOSTIC_ROWS:
+            raise _KeyError(
+                "diagnostics_every", self.diagnostics_every,
+                f"gives {rows:.3g} rows of diagnostics of {self.steps} steps; at most {MAX_DIAGNOSTIC_ROWS} (a "
+                "larger diagnostics_every)",
+            )  # fmt: skip
         for i, b in enumerate(self.body):
             if b.shape == "box":
                 for key in ("lower", "upper"):

@@ -193,8 +193,11 @@ def execute(sim, writer, desc="run", progress=True, folder=None):
     t0 = time.perf_counter()
     try:
         with catch_signals(flag), Progress(sim, desc, progress) as bar:
-            completed = sim.run(on_output=writer, progress=bar.update, should_stop=flag)
+            rows = getattr(writer, "diagnose", None)  # (rows between snapshots: diagnostics_every)
+            completed = sim.run(on_output=writer, progress=bar.update, should_stop=flag, on_diagnostics=rows)
     except NumericalError as err:  # (the folder's record says how the run ended)
+        if hasattr(writer, "flush"):  # (the rows of the good steps since the last snapshot: how it went wrong)
+            writer.flush()
         log_line(folder, f"{desc}: failed after {time.perf_counter() - t0:.3f} s: {err}")
         raise
     wall = time.perf_counter() - t0

@@ -674,7 +674,7 @@ class Simulation:
         self.step()
         return self.step_number % self.cfg.output_every == 0
 
-    def run(self, on_output=None, progress=None, should_stop=None):
+    def run(self, on_output=None, progress=None, should_stop=None, on_diagnostics=None):
         """Step to the end, calling ``on_output(self)`` at every output.
 
         Outputs: every ``output_every`` steps (fixed dt) or at every multiple
@@ -683,7 +683,10 @@ class Simulation:
         from step 0. ``progress(x)`` is told of each step (x = 1 step, or the
         step's dt for a time-bounded run); ``should_stop()`` is polled after
         each step (signal handling): when it returns true the run writes an
-        output and returns early. Returns True if the run reached its end.
+        output and returns early. ``on_diagnostics(self)`` is called after
+        every ``diagnostics_every`` steps that are not outputs (a writer
+        records the row of :meth:`diagnostics` there, as at each output).
+        Returns True if the run reached its end.
         A time-bounded run whose first Courant step would take more than
         :attr:`MAX_TIMED_STEPS` steps to ``t_end`` stops before that step
         with a :class:`NumericalError` (a run that would never end).
@@ -691,6 +694,7 @@ class Simulation:
         if on_output and self.step_number == 0:
             on_output(self)
         self._bounded = True  # (MAX_TIMED_STEPS)
+        every = self.cfg.diagnostics_every if on_diagnostics else None
         while not self.finished():
             regular = self.advance()
             if progress:
@@ -700,6 +704,8 @@ class Simulation:
             if on_output and (regular or done or stop):
                 on_output(self)
                 self._good_limits = self._limits_now()  # (_check passed: a good state)
+            elif every and self.step_number % every == 0:
+                on_diagnostics(self)
             if stop and not done:
                 return False
         return True

@@ -2,11 +2,16 @@
 
     DIR/run.toml              resolved run file (defaults filled in)
     DIR/snapshots/snap_NNNN.h5
-    DIR/diagnostics.csv       one row per snapshot
+    DIR/diagnostics.csv       one row per snapshot, and every diagnostics_every steps
     DIR/figures/              plots made from the snapshots
 
 Every file is written to a temporary name and renamed, so what is on disk is
-always complete.
+always complete; diagnostics.csv alone is appended to (its header and the
+rows a restart keeps written whole first), its rows before each snapshot, so
+that a snapshot's row is on disk when the snapshot is, and a row cut short
+by a crash is the last one, after the last snapshot, which
+:func:`read_diagnostics` leaves out (a restart drops it with the others
+past its snapshot).
 """
 
 import csv
@@ -85,15 +90,22 @@ class RunWriter:
     folder : the run's output folder (created if needed).
     cfg : the run configuration.
     rows : diagnostics rows already written (a restart passes those kept).
+
+    :meth:`diagnose` (``on_diagnostics`` of ``run``) records a row between
+    outputs; rows go to diagnostics.csv at each output (:meth:`flush`), or
+    when the caller flushes them after a run that stopped with an error.
     """
 
     def __init__(self, folder, cfg, rows=None):
         self.folder = Path(folder)
         self.cfg = cfg
         self.toml = dumps_config(cfg)
-        self.rows = list(rows or [])
+        rows = list(rows or [])
+        self.pending = []
+        self.last_step = max((int(r["step"]) for r in rows), default=-1)
         (self.folder / "snapshots").mkdir(parents=True, exist_ok=True)
         atomic_write_text(self.folder / "run.toml", self.toml)
+        atomic_write_text(self.folder / "diagnostics.csv", _csv_rows(rows, header=True))
 
     def snapshot_index(self, sim):
         """Number of the snapshot of ``sim``'s state: the count of regular
@@ -114,6 +126,8 @@ class RunWriter:
         support = k.support if k.support is not None else min(sim.cutoff, 3.0)
         index = self.snapshot_index(sim)
         path = self.folder / "snapshots" / f"snap_{index:04d}.h5"
+        self.diagnose(sim)
+        self.flush()  # (the row before the snapshot: see the module's docstring)
         write_snapshot(
             path,
             sim.p,
@@ -127,20 +141,41 @@ class RunWriter:
             self.cfg.resolved_gamma(),
             sim.scheme_description,
         )
-        self.rows = [r for r in self.rows if int(r["step"]) < sim.step_number]
-        self.rows.append(sim.diagnostics())
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=DIAGNOSTIC_COLUMNS)
+
+    def diagnose(self, sim):
+        """Record the diagnostics row of ``sim``'s state (written at the next :meth:`flush`)."""
+        if sim.step_number > self.last_step:  # (one row a step)
+            self.pending.append(sim.diagnostics())
+            self.last_step = sim.step_number
+
+    def flush(self):
+        """Append the recorded rows to diagnostics.csv (one write)."""
+        if self.pending:
+            with open(self.folder / "diagnostics.csv", "a") as f:
+                f.write(_csv_rows(self.pending))
+            self.pending = []
+
+
+def _csv_rows(rows, header=False):
+    """Diagnostics rows as CSV text (floats as repr: read back to the bit)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=DIAGNOSTIC_COLUMNS)
+    if header:
         w.writeheader()
-        for r in self.rows:
-            w.writerow({c: (repr(float(r.get(c, 0.0))) if c != "step" else int(r[c])) for c in DIAGNOSTIC_COLUMNS})
-        atomic_write_text(self.folder / "diagnostics.csv", buf.getvalue())
+    for r in rows:
+        w.writerow({c: (repr(float(r.get(c, 0.0))) if c != "step" else int(r[c])) for c in DIAGNOSTIC_COLUMNS})
+    return buf.getvalue()
 
 
 def read_diagnostics(folder):
-    """Rows of DIR/diagnostics.csv as dicts of floats (step as int)."""
+    """Rows of DIR/diagnostics.csv as dicts of floats (step as int); a last
+    row cut short (a crash while it was appended) is left out."""
     path = Path(folder, "diagnostics.csv")
     if not path.exists():
         return []
-    with open(path) as f:
-        return [{k: (int(v) if k == "step" else float(v)) for k, v in r.items()} for r in csv.DictReader(f)]
+    with open(path, newline="") as f:
+        text = f.read()
+    rows = list(csv.DictReader(io.StringIO(text)))
+    if rows and (not text.endswith("\n") or None in rows[-1].values()):
+        rows.pop()
+    return [{k: (int(v) if k == "step" else float(v)) for k, v in r.items()} for r in rows]
