@@ -444,7 +444,7 @@ class Simulation:
         """C of the sound limit dt < C h / c (c = v_sig / 2): the kernel's
         :attr:`~toystar.kernels.Kernel.sound_limit` in this dimension (in 2D
         and 3D 1.0 for the cubic spline, the Gaussian and the quintic, 0.8,
-        0.7, 0.6 for Wendland C2, C4, C6; 0.1-0.3 less in 1D: measured on
+        0.7, 0.6 for Wendland C2, C4, C6; 0.1-0.4 less in 1D: measured on
         the undamped report star, toystar.kernels). ``courant`` h / v_sig,
         the accurate step of dt = "courant", is 0.15 h / c by default."""
         return self.kernel.sound_limit[self.dim - 1]

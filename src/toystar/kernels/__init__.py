@@ -37,7 +37,7 @@ class Kernel:
     module: ModuleType
     swift_gamma: tuple
     eta: float = 1.2
-    sound_limit: tuple = (0.7, 1.0, 1.0)
+    sound_limit: tuple = (0.6, 1.0, 1.0)
 
     def w_numpy(self, r, h, dim):
         return self.module.w_numpy(r, h, dim)
@@ -59,8 +59,8 @@ class Kernel:
 #
 # The sound limit, C in dt < C h / c, c the largest sound speed at the start
 # (`python benchmarks/sound_limit.py [--dim D]`; benchmarks/RESULTS.md,
-# session 34): the undamped report star (N = 1000 in 2D and 3D, 200 and 400
-# in 1D; fixed h = 0.04 eta / 1.2 in 2D, the same in particle spacings
+# sessions 34 and 35): the undamped report star (N = 1000 in 2D and 3D, 200
+# to 1600 in 1D; fixed h = 0.04 eta / 1.2 in 2D, the same in particle spacings
 # elsewhere; to t = 16). In 2D it keeps its energy to 1.1% up to 0.8 h / c
 # with the cubic spline (+6.8% at 0.9, +270% at 1.0), to 0.9% up to 1.0 with
 # the Gaussian and the quintic (+160%, +210% at 1.2). The Wendland kernels,
@@ -69,9 +69,12 @@ class Kernel:
 # 0.5% at 0.5, 1.7% at 0.6, +110% at 0.7. In 3D each holds 0.1 further (the
 # cubic +14% at 1.0, the Gaussian and the quintic +14% and +5% at 1.2; C2,
 # C4, C6 +3%, +7.5%, +3% at 0.9, 0.8, 0.7), so 3D keeps the 2D limits; in 1D
-# each goes 0.1-0.3 sooner (N = 400: the cubic +7% at 0.7, +450% at 0.8; C2
-# +5% at 0.7, +38% at 0.8; N = 200: the Gaussian and the quintic within 0.7%
-# at 0.8, +110% and +16% at 0.9; C4 +96% at 0.7, C6 +44% at 0.6).
+# each goes 0.2-0.4 sooner, and where depends on the random start, whose
+# densest clump sets c (1D at N = 800 and 1600, the largest energy change of
+# the two: the cubic +8.5% at 0.6, x18 at 0.7; the Gaussian +1.8% at 0.7,
+# +87% at 0.8; the quintic +0.6% at 0.7, +17.5% at 0.8; C2 +7.1% at 0.6,
+# +40% at 0.7; C4 +3.7% at 0.6, x49 at 0.7; C6 +1.4% at 0.5, x48 at 0.6;
+# session 34's N = 200 and 400 had each 0.1 higher but C4's and C6's).
 #
 # SWIFT's h is the support radius H divided by gamma_K = H / (2 sigma_K),
 # sigma_K^2 = <r^2> / d the kernel's second moment (Dehnen & Aly 2012, table
@@ -80,11 +83,11 @@ class Kernel:
 _CUBIC_GAMMA = (1.732051, 1.778002, 1.825742)
 
 KERNELS = {
-    "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA, 1.2, (0.8, 1.0, 1.0)),
-    "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA, 1.2, (0.7, 1.0, 1.0)),
-    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0, (0.8, 1.0, 1.0)),
+    "gaussian": Kernel("gaussian", None, gaussian, _CUBIC_GAMMA, 1.2, (0.7, 1.0, 1.0)),
+    "cubic": Kernel("cubic", cubic.SUPPORT, cubic, _CUBIC_GAMMA, 1.2, (0.6, 1.0, 1.0)),
+    "quintic": Kernel("quintic", quintic.SUPPORT, quintic, (2.121320, 2.158130, 2.195775), 1.0, (0.7, 1.0, 1.0)),
     "wendland_c2": Kernel(
-        "wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4, (0.7, 0.8, 0.8)
+        "wendland_c2", wendland.SUPPORT, wendland.C2, (1.620185, 1.897367, 1.936492), 1.4, (0.6, 0.8, 0.8)
     ),
     "wendland_c4": Kernel(
         "wendland_c4", wendland.SUPPORT, wendland.C4, (1.936492, 2.171241, 2.207940), 1.45, (0.6, 0.7, 0.7)
