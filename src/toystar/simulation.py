@@ -719,17 +719,31 @@ class Simulation:
         (eos.internal_energy); potential = sum m g r^2 / 2 (the potential of
         the -g r force of eq. 17); momentum = sum m v; angular momentum =
         sum m r x v (3 components; only z is non-zero in 2D).
+
+        By components up to ``dim`` (those past it are zero in a run's
+        vectors), each a pass over (N,) columns: at N = 1e6 in 2D some 30 ms,
+        against 80 for the (N, 3) products and np.cross of session 34
+        (benchmarks/RESULTS.md, session 35), so that ``diagnostics_every``
+        costs less than a step.
         """
         p = self.p
         m = p.mass
-        kin = 0.5 * float(np.sum(m * np.einsum("ij,ij->i", p.vel, p.vel)))
+        d = self.dim
+        x = [p.pos[:, c] for c in range(d)]
+        v = [p.vel[:, c] for c in range(d)]
+        mv = [m * vc for vc in v]  # (the momentum density m v, by component)
+        kin = 0.5 * sum(float(np.sum(mv[c] * v[c])) for c in range(d))
         if self.evolves_u:
             therm = float(np.sum(m * p.u))
         else:
             therm = float(np.sum(m * eos.internal_energy(p.rho, self.cfg.k, self.cfg.n)))
         pot = external_potential(p.pos, m, self.gravity)
-        mom = (m[:, None] * p.vel).sum(0)
-        ang = (m[:, None] * np.cross(p.pos, p.vel)).sum(0)
+        mom = [float(np.sum(c)) for c in mv] + [0.0] * (3 - d)
+
+        def moment(a, b):  # sum m (r_a v_b - r_b v_a), the (a, b) component of r x v
+            return float(np.sum(x[a] * mv[b] - x[b] * mv[a]))
+
+        ang = [moment(1, 2), moment(2, 0), moment(0, 1)] if d == 3 else [0.0, 0.0, moment(0, 1) if d == 2 else 0.0]
         return {
             "step": self.step_number,
             "time": self.time,
