@@ -134,6 +134,22 @@ def test_one_frame_as_png(run2d, tmp_path):
     assert res.exit_code == 2 and "frames 0 to 6" in res.output
 
 
+def test_the_schemes_fields_from_the_snapshot_files(run2d, tmp_path):
+    # the standard scheme's alpha (1 everywhere without a switch) read back
+    # from the files renders to itself, in a render and in a movie's frame
+    grid = tmp_path / "a.npz"
+    res = CliRunner().invoke(
+        main, ["render", str(run2d), "--field", "alpha", "--out", str(tmp_path / "a.png"), "--save-grid", str(grid)]
+    )
+    assert res.exit_code == 0, res.output
+    g = np.load(grid)["grid"]
+    assert np.abs(g[g > 0] - 1.0).max() < 1e-12 and (g > 0).mean() > 0.1
+    out = tmp_path / "f.png"
+    res = CliRunner().invoke(main, ["animate", str(run2d), "--render", "divv", "--out", str(out), "--frame", "3"])
+    assert res.exit_code == 0, res.output
+    assert Image.open(out).size == (1280, 720)
+
+
 def test_a_damaged_snapshot_is_left_out_and_named(run2d, tmp_path):
     """A snapshot cut short (a copy interrupted) is left out of the movie,
     named on stderr, and not touched; a run with none readable is refused."""

@@ -155,6 +155,36 @@ def test_a_signed_field_is_the_plain_sph_sum(rng):
     assert (np.abs(r.grid - brute) <= 2e-6 * np.abs(terms).sum(axis=-1) + 1e-300).all()
 
 
+def test_the_schemes_fields_render_where_the_snapshot_holds_them(rng):
+    """alpha, divv, ... (a snapshot's ``extra``, written by the standard
+    scheme) render as the other fields do: a signed div v is the plain SPH
+    sum of its values, a constant alpha renders to itself (Shepard); the
+    names of the snapshot's own fields are aliases; a snapshot without the
+    field is refused, naming what its scheme wrote."""
+    s = random_star(2, 200, rng)
+    divv = s.pos[:, 0] - 0.05
+    s.extra = {"divv": divv, "alpha": np.full(200, 0.7)}
+    r = R.render(s, "divv", 40, extent=(-0.4, 0.4, -0.3, 0.3), conserve=False, normalise=False)
+    ny, nx = r.grid.shape
+    x0, x1, y0, y1 = r.extent
+    X, Y = np.meshgrid(x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx, y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny)
+    d = np.hypot(X[..., None] - s.pos[:, 0], Y[..., None] - s.pos[:, 1])
+    terms = s.mass / s.rho * divv * get_kernel("cubic").w_numpy(d, s.h, 2)
+    assert (np.abs(r.grid - terms.sum(axis=-1)) <= 2e-6 * np.abs(terms).sum(axis=-1) + 1e-300).all()
+    assert r.units == R.units_label(0, 0, -1) and "velocity divergence" in r.label
+    a = R.render(s, "alpha", 40)
+    assert np.abs(a.grid[a.covered] - 0.7).max() < 1e-12 and a.units == "1"
+    np.testing.assert_array_equal(R.render(s, "density", 40).grid, R.render(s, "rho", 40).grid)
+    assert R.render(s, "velocity_divergence", 40).field == "divv"
+    with pytest.raises(ValueError, match=r"this snapshot has no vsig \(its run's scheme wrote: alpha, divv\)"):
+        R.render(s, "vsig", 40)
+    s.extra = None
+    with pytest.raises(ValueError, match=r"no alpha \(its run's scheme wrote: none\)"):
+        R.render(s, "alpha", 40)
+    with pytest.raises(ValueError, match="not renderable; allowed: rho, .* alpha, divv"):
+        R.render(s, "temperature", 40)
+
+
 def test_render_does_not_depend_on_the_thread_count(rng):
     s = random_star(3, 5000, rng)
     before = numba.get_num_threads()

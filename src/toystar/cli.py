@@ -256,7 +256,13 @@ def plot(snapshot, out):
 
 @main.command()
 @click.argument("snapshot", type=click.Path(path_type=Path))
-@click.option("--field", default="rho", show_default=True, help="rho, pressure, u, speed, vx, vy, vz, h or body.")
+@click.option(
+    "--field",
+    default="rho",
+    show_default=True,
+    help="rho, pressure, u, speed, vx, vy, vz, h or body; alpha, divv, vsig, du or dalpha where the run's scheme "
+    "wrote them.",
+)
 @click.option("--out", "-o", "out", type=click.Path(dir_okay=False, path_type=Path), help="PNG to write.")
 @click.option(
     "--project", "project", is_flag=False, flag_value="z", default=None, metavar="[x|y|z]",

@@ -102,6 +102,48 @@ FIELDS = {
 }
 
 
+def _extra(name):
+    """The getter of a scheme's optional field ``name`` (a snapshot's ``extra``)."""
+
+    def get(s):
+        if not s.extra or name not in s.extra:
+            held = ", ".join(sorted(s.extra or {})) or "none"
+            raise ValueError(f"this snapshot has no {name} (its run's scheme wrote: {held})")
+        return s.extra[name]
+
+    return get
+
+
+#: the optional fields a scheme writes (toystar.io.snapshot.OPTIONAL), where
+#: a snapshot holds them: the viscosity switch's alpha, div v, ...
+SCHEME_FIELDS = {
+    "alpha": Field("alpha", r"\alpha", lambda d: (0, 0, 0), _extra("alpha"), "viscosity parameter"),
+    "divv": Field("divv", r"\nabla \cdot v", lambda d: (0, 0, -1), _extra("divv"), "velocity divergence"),
+    "vsig": Field("vsig", r"v_\mathrm{sig}", lambda d: (0, 1, -1), _extra("vsig"), "signal velocity"),
+    "du": Field("du", r"\mathrm{d}u / \mathrm{d}t", lambda d: (0, 2, -3), _extra("du"), "internal energy rate"),
+    "dalpha": Field(
+        "dalpha", r"\mathrm{d}\alpha / \mathrm{d}t", lambda d: (0, 0, -1), _extra("dalpha"), "viscosity parameter rate"
+    ),
+}
+
+#: other names a field is asked for by: the words of the snapshot's fields
+ALIASES = {"density": "rho", "internal_energy": "u", "smoothing_length": "h", "velocity_divergence": "divv"}
+
+
+def field_of(field):
+    """The :class:`Field` named ``field``: one of :data:`FIELDS`, of
+    :data:`SCHEME_FIELDS` or an alias (:data:`ALIASES`); else a
+    ``ValueError`` that lists them."""
+    name = ALIASES.get(field, field)
+    known = FIELDS.get(name) or SCHEME_FIELDS.get(name)
+    if known is None:
+        raise ValueError(
+            f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}, and where the run's scheme wrote "
+            f"them {', '.join(SCHEME_FIELDS)} (or {', '.join(ALIASES)})"
+        )
+    return known
+
+
 def units_label(m, l, t):
     """Code units M^m L^l T^t as mathtext ("1" when dimensionless)."""
     parts = []
@@ -516,7 +558,9 @@ def render(
     ----------
     snap : a snapshot (``toystar.load``), a snapshot file's path, or a run
         folder for its last complete snapshot (:func:`toystar.io.output.snapshot_of`).
-    field : one of :data:`FIELDS` (rho, pressure, u, speed, vx, vy, vz, h, body).
+    field : one of :data:`FIELDS` (rho, pressure, u, speed, vx, vy, vz, h,
+        body), of :data:`SCHEME_FIELDS` where the snapshot holds it (alpha,
+        divv, vsig, du, dalpha), or an alias of one (:data:`ALIASES`: density, ...).
     resolution : pixels along the longer side of the image.
     extent : (x0, x1, y0, y1) in the image's axes; default the particles'
         bounding box grown by the largest support.
@@ -528,13 +572,12 @@ def render(
     Returns a :class:`Render`.
     """
     snap = snapshot_of(snap)  # (a toystar.Snapshot, the file-level record, a file or a run folder)
-    if field not in FIELDS:
-        raise ValueError(f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}")
+    fdef = field_of(field)
+    field = fdef.name
     if not 1 <= int(resolution) <= MAX_RESOLUTION:
         raise ValueError(
             f"resolution {resolution!r}: must be a number of pixels from 1 to {MAX_RESOLUTION} (along the longer side)"
         )
-    fdef = FIELDS[field]
     dim = snap.dim
     kern, radius = _kernel_of(snap)
     values = np.asarray(fdef.get(snap), dtype=np.float64)

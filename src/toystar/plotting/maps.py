@@ -62,5 +62,7 @@ def render_figure(r, path, title="", log=False, vmin=None, vmax=None, cmap="magm
     parts.append(f"t = {r.time:.4g}" + (f", {r.plane}" if r.plane else ""))
     ax.set_title("\n".join(parts), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    # (cropped to what is drawn: a map taller than wide leaves the figure's
+    # width empty beside it, the colour bar holding the axes to its side)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)

@@ -143,7 +143,7 @@ def write_movie(
     one), with the movie's axes and colour scale.
 
     ``field``: None for the particles (coloured by body, or by density for
-    one body), or a field of :data:`toystar.rendering.FIELDS` rendered with
+    one body), or a field of :func:`toystar.rendering.field_of` rendered with
     the run's kernel (3D: ``project`` axis, default z, or ``plane`` "z=0").
     ``fps``: frames per second (default: the movie lasts about ``seconds``,
     between 5 and 30 frames per second). A snapshot that does not read
@@ -153,11 +153,11 @@ def write_movie(
     no frame's particles reach (a slice past the star) is said through
     ``note`` (a callable) when given. Returns (path, frames, fps).
     """
-    from ..rendering import FIELDS, render
+    from ..rendering import field_of, render
 
     out = Path(out)
-    if field is not None and field not in FIELDS:
-        raise ValueError(f"field {field!r} is not renderable; allowed: {', '.join(FIELDS)}")
+    if field is not None:
+        field = field_of(field).name
     if out.suffix not in FORMATS:
         raise ValueError(f"movie {out}: the file must end in {' or '.join(FORMATS)}")
     if fps is not None and not 1 <= fps <= MAX_FPS[out.suffix]:
