@@ -69,7 +69,7 @@ class Kernel:
 # 0.5% at 0.5, 1.7% at 0.6, +110% at 0.7. In 3D each holds 0.1 further (the
 # cubic +14% at 1.0, the Gaussian and the quintic +14% and +5% at 1.2; C2,
 # C4, C6 +3%, +7.5%, +3% at 0.9, 0.8, 0.7), so 3D keeps the 2D limits; in 1D
-# each goes 0.2-0.4 sooner, and where depends on the random start, whose
+# each goes 0.1-0.4 sooner, and where depends on the random start, whose
 # densest clump sets c (1D at N = 800 and 1600, the largest energy change of
 # the two: the cubic +8.5% at 0.6, x18 at 0.7; the Gaussian +1.8% at 0.7,
 # +87% at 0.8; the quintic +0.6% at 0.7, +17.5% at 0.8; C2 +7.1% at 0.6,
