@@ -142,3 +142,72 @@ def test_the_cli_refuses_it_by_name(tmp_path):
     assert res.returncode == 2
     assert "diagnostics_every" in res.stderr and "0" in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+TWO = [
+    {"n_particles": 40, "mass": 1.0, "radius": 0.3, "center": [-0.6, 0.0], "velocity": [1.0, 0.0]},
+    {"n_particles": 30, "mass": 0.5, "radius": 0.25, "center": [0.6, 0.1], "velocity": [-1.0, 0.2]},
+]
+
+
+def test_each_bodys_row_is_the_sums_over_its_particles():
+    sim = Simulation(make_config(body=TWO, **STANDARD))
+    for _ in range(3):
+        sim.step()
+    rows = sim.body_diagnostics()
+    p, whole = sim.p, sim.diagnostics()
+    assert [r["body"] for r in rows] == [0, 1] and [r["n_particles"] for r in rows] == [40, 30]
+    for r in rows:
+        mine = p.body == r["body"]
+        m = p.mass[mine]
+        assert r["mass"] == pytest.approx(m.sum(), rel=1e-14)
+        centre = (m[:, None] * p.pos[mine]).sum(0) / m.sum()
+        bulk = (m[:, None] * p.vel[mine]).sum(0) / m.sum()
+        assert [r["x"], r["y"], r["z"]] == pytest.approx(centre, rel=1e-12, abs=1e-15)
+        assert [r["vx"], r["vy"], r["vz"]] == pytest.approx(bulk, rel=1e-12, abs=1e-15)
+        assert r["kinetic"] == pytest.approx(0.5 * (m * (p.vel[mine] ** 2).sum(1)).sum(), rel=1e-12)
+        assert r["thermal"] == pytest.approx((m * p.u[mine]).sum(), rel=1e-12)
+    # the bodies add up to the whole: energies, and momentum sum_b M_b v_b
+    assert sum(r["kinetic"] for r in rows) == pytest.approx(whole["kinetic"], rel=1e-13)
+    assert sum(r["thermal"] for r in rows) == pytest.approx(whole["thermal"], rel=1e-13)
+    assert sum(r["mass"] * r["vx"] for r in rows) == pytest.approx(whole["px"], abs=1e-14)
+
+
+def test_bodies_csv_of_a_collision_its_restart_and_its_figure(tmp_path):
+    from toystar.io.output import read_bodies
+    from toystar.plotting.figures import body_tracks
+
+    cfg = make_config(steps=30, output_every=10, diagnostics_every=4, body=TWO, **STANDARD)
+    start_run(cfg, tmp_path / "whole", progress=False)
+    rows = read_bodies(tmp_path / "whole")
+    assert [r["step"] for r in rows[::2]] == _steps(tmp_path / "whole") and [r["body"] for r in rows[:4]] == [0, 1] * 2
+    # the rows at a snapshot are that snapshot's bodies
+    snap = read_snapshot(snapshot_paths(tmp_path / "whole")[1])
+    at = {r["body"]: r for r in rows if r["step"] == snap.step}
+    for b in (0, 1):
+        mine = snap.body == b
+        centre = (snap.mass[mine, None] * snap.pos[mine]).sum(0) / snap.mass[mine].sum()
+        assert [at[b]["x"], at[b]["y"]] == pytest.approx(centre[:2], rel=1e-12)
+    # a stopped run's restart gives the whole run's rows, to the bit (the stop's rows aside)
+    sim = Simulation(cfg)
+    writer = RunWriter(tmp_path / "parts", cfg)
+    sim.run(on_output=writer, on_diagnostics=writer.diagnose, should_stop=lambda: sim.step_number == 13)
+    restart_run(tmp_path / "parts", progress=False)
+    assert [r for r in read_bodies(tmp_path / "parts") if r["step"] != 13] == rows
+    # the figure's distances are those of the rows' centres
+    pairs, speeds = body_tracks(tmp_path / "whole", tmp_path / "b.png")
+    first = [r for r in rows if r["step"] == 0]
+    gap = np.hypot(first[0]["x"] - first[1]["x"], first[0]["y"] - first[1]["y"])
+    assert pairs[(0, 1)][0] == pytest.approx(gap, rel=1e-14) and (tmp_path / "b.png").stat().st_size > 5000
+    assert speeds[1][0] == pytest.approx(np.hypot(first[1]["vx"], first[1]["vy"]), rel=1e-14)
+    # one body: no bodies.csv, and none left by the run it replaces
+    start_run(make_config(steps=10, output_every=5), tmp_path / "whole", overwrite=True, progress=False)
+    assert not (tmp_path / "whole" / "bodies.csv").exists()
+    assert body_tracks(tmp_path / "whole", tmp_path / "none.png") is None
+
+
+def test_the_api_gives_the_bodies():
+    run = api.run({**make_config(steps=8, output_every=4, body=TWO, **STANDARD).to_dict(), "diagnostics_every": 2})
+    assert list(run.bodies["step"]) == [0, 0, 2, 2, 4, 4, 6, 6, 8, 8]
+    assert list(run.bodies["body"][:2]) == [0, 1] and run.bodies["mass"][1] == pytest.approx(0.5)
+    assert len(api.run(make_config(steps=4, output_every=2)).bodies["step"]) == 0

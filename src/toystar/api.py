@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import RunConfig, load_config, loads_config, parse_config
-from .io.output import DIAGNOSTIC_COLUMNS, read_diagnostics, snapshot_paths
+from .io.output import BODY_COLUMNS, DIAGNOSTIC_COLUMNS, INT_COLUMNS, read_bodies, read_diagnostics, snapshot_paths
 from .io.snapshot import Snapshot as _RawSnapshot
 from .io.snapshot import read_snapshot
 
@@ -113,13 +113,15 @@ class Diagnostics(dict):
     """The diagnostics of a run as named columns (numpy arrays), one entry per
     output: step, time, dt, kinetic, thermal, potential, total (energy), px,
     py, pz (momentum), Lx, Ly, Lz (angular momentum)
-    (:data:`toystar.io.output.DIAGNOSTIC_COLUMNS`); also as attributes."""
+    (:data:`toystar.io.output.DIAGNOSTIC_COLUMNS`); also as attributes. A
+    run's ``bodies`` are the same, of bodies.csv's columns
+    (:data:`toystar.io.output.BODY_COLUMNS`: a row per body and step)."""
 
     @classmethod
-    def from_rows(cls, rows):
+    def from_rows(cls, rows, columns=DIAGNOSTIC_COLUMNS):
         out = cls()
-        for c in DIAGNOSTIC_COLUMNS:
-            out[c] = np.array([r.get(c, 0.0) for r in rows], dtype=np.int64 if c == "step" else np.float64)
+        for c in columns:
+            out[c] = np.array([r.get(c, 0.0) for r in rows], dtype=np.int64 if c in INT_COLUMNS else np.float64)
         return out
 
     def __getattr__(self, name):
@@ -155,14 +157,17 @@ class Snapshots(Sequence):
 
 class Run:
     """A run: ``config``, ``path`` (None in memory), ``diagnostics``
-    (:class:`Diagnostics`), ``snapshots`` (:class:`Snapshots`), ``final``
-    (the last snapshot); after :func:`run` also ``completed`` and
-    ``wall_seconds``."""
+    (:class:`Diagnostics`), ``bodies`` (each body's mass, centre of mass,
+    bulk velocity and energies at the same steps, for two or more bodies:
+    :class:`Diagnostics` of bodies.csv; empty columns for one),
+    ``snapshots`` (:class:`Snapshots`), ``final`` (the last snapshot);
+    after :func:`run` also ``completed`` and ``wall_seconds``."""
 
-    def __init__(self, config, path, diagnostics, snapshots, completed=True, wall_seconds=None):
+    def __init__(self, config, path, diagnostics, snapshots, completed=True, wall_seconds=None, bodies=None):
         self.config = config
         self.path = path
         self.diagnostics = diagnostics
+        self.bodies = Diagnostics.from_rows([], BODY_COLUMNS) if bodies is None else bodies
         self.snapshots = snapshots
         self.completed = completed
         self.wall_seconds = wall_seconds
@@ -185,7 +190,10 @@ def load_run(folder) -> Run:
     if not run_file.is_file():
         raise OutputError(f"{folder}: not a toystar run folder (no run.toml)")
     cfg = loads_config(run_file.read_text(), str(run_file), read_files=False)
-    return Run(cfg, folder, Diagnostics.from_rows(read_diagnostics(folder)), Snapshots(snapshot_paths(folder)))
+    return Run(
+        cfg, folder, Diagnostics.from_rows(read_diagnostics(folder)), Snapshots(snapshot_paths(folder)),
+        bodies=Diagnostics.from_rows(read_bodies(folder), BODY_COLUMNS),
+    )  # fmt: skip
 
 
 class _MemoryWriter:
@@ -197,6 +205,7 @@ class _MemoryWriter:
         self.toml = dumps_config(cfg)
         self.snaps = []
         self.rows = []
+        self.body_rows = []
 
     def __call__(self, sim):
         p = sim.p
@@ -213,9 +222,12 @@ class _MemoryWriter:
         self.diagnose(sim)
 
     def diagnose(self, sim):
-        """The diagnostics row of ``sim``'s state (``on_diagnostics``; one a step)."""
+        """The diagnostics row of ``sim``'s state, and its bodies' where it
+        has two or more (``on_diagnostics``; one a step)."""
         if not self.rows or int(self.rows[-1]["step"]) < sim.step_number:
             self.rows.append(sim.diagnostics())
+            if sim.n_bodies > 1:
+                self.body_rows.extend(sim.body_diagnostics())
 
 
 def _as_config(config) -> RunConfig:
@@ -253,7 +265,7 @@ def run(config, out=None, overwrite=False, progress=False, figures=False) -> Run
         result = execute(sim, writer, "run", progress)
         return Run(
             cfg, None, Diagnostics.from_rows(writer.rows), Snapshots(items=writer.snaps), result["completed"],
-            result["wall_seconds"],
+            result["wall_seconds"], Diagnostics.from_rows(writer.body_rows, BODY_COLUMNS),
         )  # fmt: skip
     sim, result = start_run(cfg, out, overwrite=overwrite, progress=progress)
     return _finished(out, sim, result, figures)

@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .config import ConfigError, loads_config, parse_config, set_key
-from .io.output import RunWriter, last_snapshot, read_diagnostics, snapshot_paths
+from .io.output import RunWriter, last_snapshot, read_bodies, read_diagnostics, snapshot_paths
 from .io.snapshot import SnapshotError, particles_from_snapshot
 from .simulation import NumericalError, Simulation, check_memory
 
@@ -41,6 +41,7 @@ def prepare_folder(out, overwrite=False):
         if overwrite:
             for old in snapshot_paths(out):
                 old.unlink()
+            (out / "bodies.csv").unlink(missing_ok=True)  # (the new run may have one body)
         probe = out / ".toystar-write-test"
         probe.write_text("")
         probe.unlink()
@@ -318,7 +319,8 @@ def restart_run(folder, progress=True, steps=None, t_end=None):
     with compiling_notice(progress):
         sim = Simulation(cfg, particles=p, time=snap.time, step=snap.step, resume=True)
     rows = [r for r in read_diagnostics(folder) if r["step"] <= snap.step]
-    writer = RunWriter(folder, cfg, rows=rows)
+    body_rows = [r for r in read_bodies(folder) if r["step"] <= snap.step] if (folder / "bodies.csv").exists() else None
+    writer = RunWriter(folder, cfg, rows=rows, body_rows=body_rows)
     return sim, execute(sim, writer, "restart", progress, folder=folder)
 
 

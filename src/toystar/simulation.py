@@ -230,6 +230,7 @@ class Simulation:
         self._scanned = None  # the state check made by the last step's closing kick
         self._first_dt = None
         self._bounded = False  # (run() bounds the steps to t_end: MAX_TIMED_STEPS)
+        self._n_bodies = None  # (n_bodies, found once: a particle's body does not change)
         extent = max(
             (
                 max(abs(x) for x in b.lower + b.upper)
@@ -711,6 +712,40 @@ class Simulation:
         return True
 
     # ---- diagnostics ----------------------------------------------------------
+    @property
+    def n_bodies(self) -> int:
+        """The bodies the particles came from (``body`` 0 .. n_bodies - 1)."""
+        if self._n_bodies is None:
+            self._n_bodies = int(self.p.body.max()) + 1 if self.p.n else 0
+        return self._n_bodies
+
+    def body_diagnostics(self) -> list:
+        """One row per body of the current state (what a collision's
+        analysis follows): its particles ``n_particles``, ``mass`` M_b =
+        sum_b m, centre of mass (x, y, z) = sum_b m r / M_b, bulk velocity
+        (vx, vy, vz) = sum_b m v / M_b, and its ``kinetic`` sum_b m v^2 / 2
+        and ``thermal`` sum_b m u energies (u as in :meth:`diagnostics`),
+        each sum over the particles that started in body b."""
+        p = self.p
+        nb, b, m = self.n_bodies, p.body, p.mass
+        sums = lambda w: np.bincount(b, weights=w, minlength=nb)  # noqa: E731
+        mass = sums(m)
+        count = np.bincount(b, minlength=nb)
+        per = np.where(mass > 0.0, mass, 1.0)  # (a body id a file left empty: its centre 0)
+        u = p.u if self.evolves_u else eos.internal_energy(p.rho, self.cfg.k, self.cfg.n)
+        centre = [sums(m * p.pos[:, c]) / per if c < self.dim else np.zeros(nb) for c in range(3)]
+        bulk = [sums(m * p.vel[:, c]) / per if c < self.dim else np.zeros(nb) for c in range(3)]
+        kin = 0.5 * sums(m * sum(p.vel[:, c] ** 2 for c in range(self.dim)))
+        therm = sums(m * u)
+        rows = []
+        for k in range(nb):
+            row = {"step": self.step_number, "time": self.time, "body": k, "n_particles": int(count[k])}
+            row.update({"mass": float(mass[k]), "kinetic": float(kin[k]), "thermal": float(therm[k])})
+            row.update({name: float(a[k]) for name, a in zip(("x", "y", "z"), centre, strict=True)})
+            row.update({name: float(a[k]) for name, a in zip(("vx", "vy", "vz"), bulk, strict=True)})
+            rows.append(row)
+        return rows
+
     def diagnostics(self) -> dict:
         """Energies and momenta of the current state.
 

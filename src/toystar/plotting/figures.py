@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 
 from ..analysis import radii_from_centre  # noqa: E402
 from ..exact.polytrope import density_profile  # noqa: E402
-from ..io.output import read_diagnostics  # noqa: E402
+from ..io.output import read_bodies, read_diagnostics  # noqa: E402
 from ..io.snapshot import read_snapshot  # noqa: E402
 
 BODY_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
@@ -169,6 +169,39 @@ def energy_history(folder, path, title=""):
     return {"time": t, **series, "change": change}
 
 
+def body_tracks(folder, path, title=""):
+    """The bodies of ``folder/bodies.csv`` against time: above, the
+    distance between the centres of mass of each pair of bodies (of a
+    collision: how close the stars come, whether they merge); below, each
+    body's bulk speed |sum_b m v| / M_b. Writes a PNG to ``path``; returns
+    {(a, b): distances} and {b: speeds}, or None where the run has no
+    bodies.csv (one body) or fewer than two steps of it."""
+    rows = read_bodies(folder)
+    bodies = sorted({r["body"] for r in rows})
+    track = {b: [r for r in rows if r["body"] == b] for b in bodies}
+    if len(bodies) < 2 or len(track[bodies[0]]) < 2:
+        return None
+    t = np.array([r["time"] for r in track[bodies[0]]])
+    centre = {b: np.array([[r[c] for c in ("x", "y", "z")] for r in track[b]]) for b in bodies}
+    speed = {b: np.sqrt(sum(np.array([r[c] for r in track[b]]) ** 2 for c in ("vx", "vy", "vz"))) for b in bodies}
+    pairs = {(a, b): np.linalg.norm(centre[a] - centre[b], axis=1) for a in bodies for b in bodies if a < b}
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True)
+    for (a, b), d in list(pairs.items())[:15]:  # (a legend of at most 15 pairs: 6 bodies)
+        top.plot(t, d, lw=1.2, label=f"bodies {a} and {b}")
+    top.set_ylabel("distance of the centres of mass")
+    top.legend(fontsize=8, loc="best")
+    top.set_title(title, fontsize=9)
+    for b in bodies:
+        bottom.plot(t, speed[b], lw=1.2, color=BODY_COLOURS[b % len(BODY_COLOURS)], label=f"body {b}")
+    bottom.set_ylabel("bulk speed")
+    bottom.set_xlabel("t")
+    bottom.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return pairs, speed
+
+
 def run_figures(folder, snaps, cfg, g, name):
     """All figures of one run into ``folder/figures``; returns the paths written.
 
@@ -188,6 +221,8 @@ def run_figures(folder, snaps, cfg, g, name):
     write_movie(paths, written[2], field="rho" if cfg.dim >= 2 else None, title=name)
     if energy_history(folder, out / "energy.png", name) is not None:
         written.append(out / "energy.png")
+    if body_tracks(folder, out / "bodies.png", name) is not None:
+        written.append(out / "bodies.png")
     if len(cfg.body) == 1 and cfg.gravity == "equilibrium":
         written.append(out / "density_profile.png")
         density_profile_plot(_load(snaps[-1:])[0], g, cfg.body[0].radius, cfg.k, cfg.n, written[-1], name)
