@@ -211,3 +211,20 @@ def test_the_api_gives_the_bodies():
     assert list(run.bodies["step"]) == [0, 0, 2, 2, 4, 4, 6, 6, 8, 8]
     assert list(run.bodies["body"][:2]) == [0, 1] and run.bodies["mass"][1] == pytest.approx(0.5)
     assert len(api.run(make_config(steps=4, output_every=2)).bodies["step"]) == 0
+
+
+def test_a_sweeps_closest_approach_of_two_bodies(tmp_path):
+    from toystar.sweep import _closest
+
+    apart = [dict(TWO[0], velocity=[-1.0, 0.0]), dict(TWO[1], velocity=[1.0, 0.0])]
+    for name, bodies in (("apart", apart), ("towards", TWO)):
+        cfg = make_config(steps=20, output_every=10, diagnostics_every=2, body=bodies, damping=0.0, gravity=0.0)
+        start_run(cfg, tmp_path / name, progress=False)
+    first = read_snapshot(snapshot_paths(tmp_path / "apart")[0])
+    centres = [(first.mass[first.body == b, None] * first.pos[first.body == b]).sum(0) for b in (0, 1)]
+    gap = np.linalg.norm(centres[0] / 1.0 - centres[1] / 0.5)  # (the bodies' masses: 1 and 0.5)
+    # moving apart, the closest is the start; moving together, nearer than it
+    assert _closest(tmp_path / "apart")["closest_approach"] == pytest.approx(gap, rel=1e-12)
+    assert _closest(tmp_path / "towards")["closest_approach"] < 0.9 * gap
+    start_run(make_config(steps=10, output_every=5), tmp_path / "one", progress=False)
+    assert _closest(tmp_path / "one") == {}

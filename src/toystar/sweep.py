@@ -237,6 +237,7 @@ def run_task(folder, threads):
         row.update({k: last[k] for k in ("time", "kinetic", "thermal", "potential", "total", "px", "py", "pz")})
         row["energy_change"] = (last["total"] - first["total"]) / abs(first["total"]) if first["total"] else math.nan
     row.update(_l1(folder, snapshot_paths(folder)))
+    row.update(_closest(folder))
     return row
 
 
@@ -255,6 +256,19 @@ def _state(folder):
         return "new"
     end = snap.time >= cfg.t_end * (1 - 1e-12) if cfg.timed else snap.step >= cfg.steps
     return "done" if end else "partial"
+
+
+def _closest(folder):
+    """For a run of two or more bodies (bodies.csv), ``closest_approach``:
+    the smallest distance between two bodies' centres of mass over its
+    rows (how near a collision's stars came; near 0 where they merged)."""
+    from .io.output import read_bodies
+
+    steps = {}
+    for r in read_bodies(folder):
+        steps.setdefault(r["step"], []).append((r["x"], r["y"], r["z"]))
+    gaps = [math.dist(a, b) for c in steps.values() for i, a in enumerate(c) for b in c[i + 1 :]]
+    return {"closest_approach": min(gaps)} if gaps else {}
 
 
 def _l1(folder, paths):
@@ -409,7 +423,7 @@ def run_sweep(path, out, workers=None, scheduler=None, overwrite=False, progress
 
 
 COLUMNS = ("status", "wall_seconds", "time", "kinetic", "thermal", "potential", "total", "energy_change", "px",
-           "py", "pz", "l1_density_error")  # fmt: skip
+           "py", "pz", "l1_density_error", "closest_approach")  # fmt: skip
 
 
 def write_table(path, rows, axis_keys):
