@@ -155,7 +155,8 @@ class RunConfig(BaseModel):
     diagnostics_every: Annotated[int, Field(gt=0)] | None = Field(
         None,
         description=(
-            "steps between rows of diagnostics.csv (energies, momenta, dt), besides the row of every snapshot; "
+            "steps between rows of diagnostics.csv (energies, momenta, dt) and of bodies.csv (each body's centre of "
+            "mass, bulk velocity, energies; two or more bodies), besides the rows of every snapshot; "
             f"when not given, one row per snapshot (at most {MAX_DIAGNOSTIC_ROWS} rows with a fixed dt). Each row "
             "is a pass over the particles, cheaper than a step"
         ),
