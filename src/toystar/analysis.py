@@ -39,3 +39,17 @@ def interpenetration(p, depth=0.3):
     x0 = p.pos[p.body == 0, 0]
     x1 = p.pos[p.body == 1, 0]
     return max(float((x0 > depth).mean()), float((x1 < -depth).mean()))
+
+
+def body_separations(rows):
+    """From bodies.csv's rows (:func:`toystar.io.output.read_bodies`):
+    the times of its steps, {(a, b): distance between the centres of mass
+    of bodies a < b at each} and {b: (steps, 6) centre and bulk velocity}.
+    Empty dicts for fewer than two bodies."""
+    bodies = sorted({r["body"] for r in rows})
+    track = {
+        b: np.array([[r[c] for c in ("x", "y", "z", "vx", "vy", "vz")] for r in rows if r["body"] == b]) for b in bodies
+    }
+    times = np.array([r["time"] for r in rows if r["body"] == bodies[0]]) if bodies else np.zeros(0)
+    pairs = {(a, b): np.linalg.norm(track[a][:, :3] - track[b][:, :3], axis=1) for a in bodies for b in bodies if a < b}
+    return times, pairs, (track if len(bodies) > 1 else {})

@@ -41,7 +41,6 @@ def prepare_folder(out, overwrite=False):
         if overwrite:
             for old in snapshot_paths(out):
                 old.unlink()
-            (out / "bodies.csv").unlink(missing_ok=True)  # (the new run may have one body)
         probe = out / ".toystar-write-test"
         probe.write_text("")
         probe.unlink()

@@ -262,13 +262,11 @@ def _closest(folder):
     """For a run of two or more bodies (bodies.csv), ``closest_approach``:
     the smallest distance between two bodies' centres of mass over its
     rows (how near a collision's stars came; near 0 where they merged)."""
+    from .analysis import body_separations
     from .io.output import read_bodies
 
-    steps = {}
-    for r in read_bodies(folder):
-        steps.setdefault(r["step"], []).append((r["x"], r["y"], r["z"]))
-    gaps = [math.dist(a, b) for c in steps.values() for i, a in enumerate(c) for b in c[i + 1 :]]
-    return {"closest_approach": min(gaps)} if gaps else {}
+    _, pairs, _ = body_separations(read_bodies(folder))
+    return {"closest_approach": float(min(d.min() for d in pairs.values()))} if pairs else {}
 
 
 def _l1(folder, paths):

@@ -9,7 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..analysis import radii_from_centre  # noqa: E402
+from ..analysis import body_separations, radii_from_centre  # noqa: E402
 from ..exact.polytrope import density_profile  # noqa: E402
 from ..io.output import read_bodies, read_diagnostics  # noqa: E402
 from ..io.snapshot import read_snapshot  # noqa: E402
@@ -176,15 +176,11 @@ def body_tracks(folder, path, title=""):
     body's bulk speed |sum_b m v| / M_b. Writes a PNG to ``path``; returns
     {(a, b): distances} and {b: speeds}, or None where the run has no
     bodies.csv (one body) or fewer than two steps of it."""
-    rows = read_bodies(folder)
-    bodies = sorted({r["body"] for r in rows})
-    track = {b: [r for r in rows if r["body"] == b] for b in bodies}
-    if len(bodies) < 2 or len(track[bodies[0]]) < 2:
+    t, pairs, track = body_separations(read_bodies(folder))
+    if not pairs or len(t) < 2:
         return None
-    t = np.array([r["time"] for r in track[bodies[0]]])
-    centre = {b: np.array([[r[c] for c in ("x", "y", "z")] for r in track[b]]) for b in bodies}
-    speed = {b: np.sqrt(sum(np.array([r[c] for r in track[b]]) ** 2 for c in ("vx", "vy", "vz"))) for b in bodies}
-    pairs = {(a, b): np.linalg.norm(centre[a] - centre[b], axis=1) for a in bodies for b in bodies if a < b}
+    bodies = sorted(track)
+    speed = {b: np.linalg.norm(track[b][:, 3:], axis=1) for b in bodies}
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True)
     for (a, b), d in list(pairs.items())[:15]:  # (a legend of at most 15 pairs: 6 bodies)
         top.plot(t, d, lw=1.2, label=f"bodies {a} and {b}")
